@@ -31,25 +31,26 @@ HIT_H_MAX = 2
 
 
 @njit(cache=True, inline="always")
-def _local_list(xi, yi, zi, R, cj, cx, nc, exact, period, lj, lx, r2):
+def _local_list(xi, yi, zi, R, cj, cx, nc, exact, period, lj, lx, lk):
     """Candidates within R of particle i: lj (index), lx (dx, dy, dz, r^2); grows the buffers."""
     if lj.shape[0] < nc:
         lj = np.empty(nc, np.int64)
         lx = np.empty((nc, 4))
-    for k in range(nc):                         # vectorised distance scan
-        dx, dy, dz = separation(cx, k, xi, yi, zi, exact, period)
-        r2[k] = dx * dx + dy * dy + dz * dz
     R2 = R * R
     m = 0
-    for k in range(nc):
-        if r2[k] < R2:
-            dx, dy, dz = separation(cx, k, xi, yi, zi, exact, period)
-            lj[m] = cj[k]
-            lx[m, 0] = dx
-            lx[m, 1] = dy
-            lx[m, 2] = dz
-            lx[m, 3] = r2[k]
-            m += 1
+    for k in range(nc):                         # distance scan, branch-free compaction
+        dx, dy, dz = separation(cx, k, xi, yi, zi, exact, period)
+        d2 = dx * dx + dy * dy + dz * dz
+        lk[m] = k
+        m += d2 < R2
+    for t in range(m):
+        k = lk[t]
+        dx, dy, dz = separation(cx, k, xi, yi, zi, exact, period)
+        lj[t] = cj[k]
+        lx[t, 0] = dx
+        lx[t, 1] = dy
+        lx[t, 2] = dz
+        lx[t, 3] = dx * dx + dy * dy + dz * dz
     return lj, lx, m
 
 
@@ -202,10 +203,10 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                 radius = max(radius, h[i])
         if n_todo == 0:
             continue
-        radius *= 1.1
+        radius *= 1.05
         cj = np.empty(512, np.int64)
         cx = np.empty((4, 512))
-        r2 = np.empty(512)
+        lk = np.empty(512, np.int64)
         lj = np.empty(256, np.int64)
         lx = np.empty((256, 4))
         M = np.zeros((6, 3, 3))        # E, Bv, Ba and scratch for the gradient solve
@@ -229,11 +230,11 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                         need = max(need, H)
                         break
                     if H > R:
-                        R = min(radius, 1.2 * H)
-                        if r2.shape[0] < nc:
-                            r2 = np.empty(cj.shape[0])
+                        R = min(radius, 1.05 * H)
+                        if lk.shape[0] < nc:
+                            lk = np.empty(cj.shape[0], np.int64)
                         lj, lx, nl = _local_list(pos[i, 0], pos[i, 1], pos[i, 2], R, cj, cx,
-                                                 nc, exact, period, lj, lx, r2)
+                                                 nc, exact, period, lj, lx, lk)
                     if iters[k] == 0:
                         # first try: all sums at once, kept if H is already converged
                         h[i] = H

@@ -59,7 +59,8 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
         cx = np.empty((4, 512))
         cj, cx, nc, exact = collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax,
                                                group, radius, True, period, pos, h, cj, cx)
-        r2b = np.empty(nc)
+        r2b = np.empty(nc)        # r^2 and candidate slot k of the pairs in reach
+        lk = np.empty(nc, np.int64)
         for i in range(s, e):
             if not active[i]:
                 continue
@@ -82,63 +83,62 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
             xi_ = pos[i, 0]
             yi_ = pos[i, 1]
             zi_ = pos[i, 2]
-            for k in range(nc):                 # vectorised distance scan
-                dx, dy, dz = separation(cx, k, xi_, yi_, zi_, exact, period)
-                r2b[k] = dx * dx + dy * dy + dz * dz
             Hi2 = Hi * Hi
-            for k in range(nc):
-                r2 = r2b[k]
+            m = 0
+            for k in range(nc):                 # distance scan, branch-free compaction
+                dx, dy, dz = separation(cx, k, xi_, yi_, zi_, exact, period)
+                r2 = dx * dx + dy * dy + dz * dz
                 Hj = cx[3, k]
-                if r2 < Hi2 or r2 < Hj * Hj:
-                    j = cj[k]
-                    dx, dy, dz = separation(cx, k, xi_, yi_, zi_, exact, period)
-                    dx = -dx
-                    dy = -dy
-                    dz = -dz
-                    if j == i:
-                        rsum += mass[i] * norm_i * w0 * _sign(div_v[i])
-                        ssum += Z[i] * norm_i * w0
-                        continue
-                    if r2 == 0.0:
-                        continue                    # coincident particles exert no force
-                    rr = math.sqrt(r2)
-                    rinv = 1.0 / rr
-                    dWi = 0.0
-                    dWj = 0.0
-                    if rr < Hi:
-                        q = rr * hinv_i
-                        w, dw = w_and_dw(q, kernel, dim)
-                        dWi = norm_i * hinv_i * dw
-                        rsum += mass[j] * norm_i * w * _sign(div_v[j])
-                        if time_bin[j] < bmin:
-                            bmin = time_bin[j]
-                    if rr < Hj:
-                        wj, dwj = w_and_dw(rr * hinv[j], kernel, dim)
-                        dWj = dnorm[j] * dwj
-                        ssum += Z[j] * dnorm[j] * Hj * wj
-                    xj = x[j]
-                    fpair = minv * ((xj - Fi) * Qi * dWi + (xi - F[j]) * Q[j] * dWj)
-                    # artificial viscosity
-                    dvx = vel[i, 0] - vel[j, 0]
-                    dvy = vel[i, 1] - vel[j, 1]
-                    dvz = vel[i, 2] - vel[j, 2]
-                    w = (dvx * dx + dvy * dy + dvz * dz) * rinv
-                    if w < 0.0:
-                        vs = ci + c[j] - 3.0 * w
-                        if vs > vs_max:
-                            vs_max = vs
-                        Pi = -0.25 * (alpha[i] + alpha[j]) * vs * w / (0.5 * (rho[i] + rho[j]))
-                        dWbar = 0.5 * (dWi + dWj)
-                        fpair += mass[j] * Pi * dWbar
-                        du += 0.5 * mass[j] * Pi * w * dWbar
-                    else:
-                        vs = ci + c[j]
-                        if vs > vs_max:
-                            vs_max = vs
-                    f = fpair * rinv
-                    ax -= f * dx
-                    ay -= f * dy
-                    az -= f * dz
+                lk[m] = k
+                r2b[m] = r2
+                m += (r2 < Hi2) | (r2 < Hj * Hj)
+            for t in range(m):
+                k = lk[t]
+                r2 = r2b[t]
+                Hj = cx[3, k]
+                j = cj[k]
+                dx, dy, dz = separation(cx, k, xi_, yi_, zi_, exact, period)
+                dx = -dx
+                dy = -dy
+                dz = -dz
+                if j == i:
+                    rsum += mass[i] * norm_i * w0 * _sign(div_v[i])
+                    ssum += Z[i] * norm_i * w0
+                    continue
+                if r2 == 0.0:
+                    continue                    # coincident particles exert no force
+                rr = math.sqrt(r2)
+                rinv = 1.0 / rr
+                dWi = 0.0
+                dWj = 0.0
+                if rr < Hi:
+                    q = rr * hinv_i
+                    w, dw = w_and_dw(q, kernel, dim)
+                    dWi = norm_i * hinv_i * dw
+                    rsum += mass[j] * norm_i * w * _sign(div_v[j])
+                    if time_bin[j] < bmin:
+                        bmin = time_bin[j]
+                if rr < Hj:
+                    wj, dwj = w_and_dw(rr * hinv[j], kernel, dim)
+                    dWj = dnorm[j] * dwj
+                    ssum += Z[j] * dnorm[j] * Hj * wj
+                xj = x[j]
+                fpair = minv * ((xj - Fi) * Qi * dWi + (xi - F[j]) * Q[j] * dWj)
+                # artificial viscosity
+                dvx = vel[i, 0] - vel[j, 0]
+                dvy = vel[i, 1] - vel[j, 1]
+                dvz = vel[i, 2] - vel[j, 2]
+                w = min((dvx * dx + dvy * dy + dvz * dz) * rinv, 0.0)   # approaching pairs only
+                vs = ci + c[j] - 3.0 * w
+                vs_max = max(vs_max, vs)
+                Pi = -0.25 * (alpha[i] + alpha[j]) * vs * w / (0.5 * (rho[i] + rho[j]))
+                dWbar = 0.5 * (dWi + dWj)
+                fpair += mass[j] * Pi * dWbar
+                du += 0.5 * mass[j] * Pi * w * dWbar
+                f = fpair * rinv
+                ax -= f * dx
+                ay -= f * dy
+                az -= f * dz
             acc[i, 0] = ax
             acc[i, 1] = ay
             acc[i, 2] = az
