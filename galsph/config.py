@@ -88,11 +88,17 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "h_max_iterations": _num(5, 1000, default=60, kind="int"),
         "h_min": _num(0.0, default=0.0),
         "h_max": _num(0.0, default=0.0, help="0 = no limit but half the periodic box"),
+        "min_u": _num(0.0, default=0.0, help="floor on the specific internal energy (code units)"),
+        "min_temperature": _num(0.0, default=0.0, help="floor on the temperature in K (with "
+                                                       "mean_molecular_weight)"),
+        "mean_molecular_weight": _num(0.0, 100.0, default=0.59, excl=True),
     },
     "time": {
         "courant": _num(0.0, 1.0, default=0.1, excl=True),
         "dt_max": _num(0.0, default=0.0, help="0 = t_end - t_begin"),
-        "dt_min": _num(0.0, default=0.0),
+        "dt_min": _num(0.0, default=0.0, help="a particle needing a shorter step stops the run"),
+        "individual": Key("bool", True, help="individual power-of-two steps (false: one global step)"),
+        "limiter": Key("bool", True, help="Saitoh & Makino limiter with wake-ups"),
     },
     "output": {
         "times": Key("floats", default=[]),

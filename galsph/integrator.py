@@ -1,17 +1,29 @@
-"""Kick-drift-kick leapfrog (DESIGN §3), here with one global step for all particles.
+"""Kick-drift-kick leapfrog with individual power-of-two timesteps (DESIGN §3, psph.md §4).
 
-    v^{n+1/2} = v^n + a^n dt/2,  A^{n+1/2} = A^n + (dA/dt)^n dt/2     (first half kick)
-    x^{n+1}   = x^n + v^{n+1/2} dt                                  (drift; v, A, H predicted)
-    density and force passes at x^{n+1}  ->  a^{n+1}, (dA/dt)^{n+1}
-    v^{n+1}   = v^{n+1/2} + a^{n+1} dt/2, A^{n+1} = A^{n+1/2} + (dA/dt)^{n+1} dt/2
+Particle i steps over [t_0, t_0 + dt_i], dt_i = T / 2^b_i on the integer timeline of the current
+segment (timestep.py; segments end at the output times, where every particle is synchronised):
 
-The step is dt = min_i 2 C H_i / v_sig,i (and dt_max), shortened to land on output times.
-Particles are re-sorted into Morton order and the tree rebuilt every step.
+    v_full = v(t_0) + a(t_0) dt_i/2,   A_full = A(t_0) + (dA/dt)(t_0) dt_i/2       (opening kick)
+    x <- x + v_full (t' - t)                          (every particle, at every sync time t')
+    v(t) = v_full + a (t - t_0 - dt_i/2),  A(t) likewise                            (prediction)
+    at t_0 + dt_i: density and force passes -> a, dA/dt;  v = v_full + a dt_i/2, A likewise
+
+Only particles whose step ends at the next sync time are active there; the others are predicted
+(v, A, H, rho, rho_bar, P, c; psph.md §1.3, §6.5) so that every pass sees the state of the current
+time.  After the closing kick an active particle takes a new bin from the criteria (Courant
+2 C H / v_sig, dt_max, source terms) and the limiter (at most 2 bins above any neighbour, growth
+one bin at a time on the grid); inactive neighbours left more than 2 bins above it are woken up
+(Saitoh & Makino 2009) with the kick correction of Durier & Dalla Vecchia (2012): their opening
+kick is replaced by the kick up to now, their step restarts now in the shorter bin.
+
+The tree is rebuilt (Morton re-sort) once the particles made active since the last build reach
+`rebuild_fraction` of the gas; in between its node boxes are refitted to the drifted positions.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from . import timestep as ts
 from . import tree as treemod
 from .hydro import Hydro
 
@@ -21,17 +33,27 @@ class StateError(RuntimeError):
 
 
 class Integrator:
-    def __init__(self, parts, hydro: Hydro, period, *, courant, dt_max, dt_min, t_begin):
+    def __init__(self, parts, hydro: Hydro, period, *, courant, dt_max, dt_min, t_begin,
+                 individual=True, limiter=True, u_min=0.0, sources=(), rebuild_fraction=0.1):
         self.parts = parts
         self.hydro = hydro
         self.period = np.asarray(period, dtype=np.float64)
         self.courant = courant
         self.dt_max = dt_max
         self.dt_min = dt_min
+        self.individual = individual
+        self.limiter = limiter
+        self.u_min = u_min
+        self.sources = list(sources)
+        self.rebuild_fraction = rebuild_fraction
         self.t = t_begin
+        self.timeline = None
+        self.ti = 0                  # current integer time on the timeline
         self.step_count = 0
         self.tree = None
-        self.updates = 0          # particle updates done (one = density + force of one particle)
+        self.updates = 0             # particle updates done (one = density + force of one particle)
+        self.active_since_build = 0
+        self.last = {}               # statistics of the last step, for timesteps.csv
 
     # -- set-up --------------------------------------------------------------------------------
     def start(self, u=None, A=None):
@@ -47,102 +69,233 @@ class Integrator:
             p.alpha[:] = self.hydro.p.alpha_min
             self.hydro.alpha_eff[:] = p.alpha
         p.v_sig[:] = 2.0 * p.c
-        active = p.ptype == 0
-        self.hydro.force(p, self.tree, active)
+        gas = self.gas
+        self.hydro.force(p, self.tree, gas)
+        if self.u_min > 0:
+            p.A[gas] = np.maximum(p.A[gas], self.hydro.entropy_floor(p, gas, self.u_min))
+        p.vel_full[:] = p.vel
+        p.A_full[:] = p.A
+        p.time_bin[:] = 0
+        p.ti_begin[:] = 0
         self.check_state()
 
-    # -- one step ------------------------------------------------------------------------------
-    def next_dt(self, t_stop):
+    @property
+    def gas(self):
+        return self.parts.ptype == 0
+
+    # -- timestep choice -------------------------------------------------------------------------
+    def _wanted_dt(self, sel):
+        """The criteria: 2 C H / v_sig, the source terms' constraints (per particle of sel)."""
         p = self.parts
-        gas = p.ptype == 0
-        dt = float(np.min(self.hydro.courant_dt(p, self.courant, gas)))
-        if self.dt_max > 0:
-            dt = min(dt, self.dt_max)
-        if self.dt_min > 0 and dt < self.dt_min:
-            i = int(np.argmin(self.hydro.courant_dt(p, self.courant, gas)))
-            raise StateError(f"timestep {dt:.3e} below dt_min = {self.dt_min:g} "
-                             f"(particle id {int(p.ids[gas][i])})")
-        remaining = t_stop - self.t
-        if dt >= remaining * (1.0 - 1e-12):
-            dt = remaining
-        elif dt > 0.5 * remaining:
-            dt = 0.5 * remaining           # two even steps instead of one tiny one
+        dt = self.hydro.courant_dt(p, self.courant, sel)
+        for src in self.sources:
+            c = src.timestep(p, self)
+            if c is not None:
+                dt = np.minimum(dt, np.asarray(c)[sel])
+        if self.dt_min > 0 and np.any(dt < self.dt_min):
+            bad = dt < self.dt_min
+            ids = p.ids[sel][bad][:5].tolist()
+            raise StateError(f"timestep {float(dt[bad].min()):.3e} below [time] dt_min = "
+                             f"{self.dt_min:g} for {int(bad.sum())} particle(s) (ids {ids}) "
+                             f"at t = {self.t:.6g}")
         return dt
 
-    def kick(self, dt_half):
-        p = self.parts
-        gas = p.ptype == 0
-        p.vel += p.acc * dt_half
-        A_new = p.A[gas] + p.dAdt[gas] * dt_half
-        p.A[gas] = np.maximum(A_new, 0.5 * p.A[gas])
+    def _bins(self, dt, sel):
+        tl = self.timeline
+        b = tl.bins_for(dt, tl.max_step_bin(self.dt_max))
+        if np.any(b > ts.MAX_BIN):
+            bad = b > ts.MAX_BIN
+            ids = self.parts.ids[sel][bad][:5].tolist()
+            raise StateError(f"timestep {float(dt[bad].min()):.3e} is below the timeline "
+                             f"resolution T/2^{ts.MAX_BIN} for particle(s) {ids} at t = {self.t:.6g}")
+        return b
 
-    def drift(self, dt):
+    def _begin_segment(self, t_end):
+        """New timeline from the (synchronised) current time to t_end; bins and opening kicks."""
         p = self.parts
-        p.pos += p.vel * dt
+        gas = self.gas
+        old = self.timeline
+        dt = self._wanted_dt(gas)
+        if old is not None:                     # grow by at most 2x across segments too
+            dt = np.minimum(dt, 2.0 * old.dt(p.time_bin[gas]))
+        self.timeline = ts.Timeline(self.t, t_end)
+        self.ti = 0
+        b = self._bins(dt, gas)
+        if not self.individual:
+            b[:] = b.max()
+        p.time_bin[gas] = b
+        if self.individual and self.limiter:
+            self._limit_all(gas)
+        p.ti_begin[gas] = 0
+        self._open_kick(gas)
+
+    def _limit_all(self, sel):
+        """Raise bins until no particle is more than LIMITER_DELTA bins above a neighbour."""
+        p = self.parts
+        mb = np.zeros(p.n, np.int64)
+        for _ in range(64):
+            ts.neighbour_max_bin(*self.hydro._tree_args(self.tree), p.pos, p.h, p.time_bin,
+                                 sel, self.period, mb)
+            need = sel & (p.time_bin < mb - ts.LIMITER_DELTA)
+            if not np.any(need):
+                return
+            p.time_bin[need] = mb[need] - ts.LIMITER_DELTA
+
+    def _new_bins(self, active):
+        p = self.parts
+        b = self._bins(self._wanted_dt(active), active)
+        if self.limiter:
+            b = np.maximum(b, self.hydro.max_ngb_bin[active].astype(np.int64) - ts.LIMITER_DELTA)
+        b = ts.restrict_growth(b, p.time_bin[active].astype(np.int64), self.ti)
+        if not self.individual:
+            b[:] = b.max()
+        p.time_bin[active] = b
+        p.ti_begin[active] = self.ti
+
+    def _wake(self, active):
+        """Cut the steps of inactive particles > LIMITER_DELTA bins above an active neighbour."""
+        p = self.parts
+        tl = self.timeline
+        targs = self.hydro._tree_args(self.tree)
+        wake = np.zeros(p.n, np.bool_)
+        ts.flag_wakeups(*targs, p.pos, p.h, p.time_bin, active, self.period, wake)
+        wake &= self.gas & ~active
+        if not np.any(wake):
+            return wake
+        mb = np.zeros(p.n, np.int64)
+        ts.neighbour_max_bin(*targs, p.pos, p.h, p.time_bin, wake, self.period, mb)
+        old_bin = p.time_bin[wake].astype(np.int64)
+        b = ts.align_to(np.maximum(mb[wake] - ts.LIMITER_DELTA, old_bin + 1), self.ti)
+        # replace the opening kick a dt_old/2 by the kick from t_0 to now
+        corr = (self.t - tl.time(p.ti_begin[wake])) - 0.5 * tl.dt(old_bin)
+        p.vel_full[wake] += p.acc[wake] * corr[:, None]
+        p.A_full[wake] = np.maximum(p.A_full[wake] + p.dAdt[wake] * corr, 0.5 * p.A_full[wake])
+        p.vel[wake] = p.vel_full[wake]
+        p.A[wake] = p.A_full[wake]
+        p.time_bin[wake] = b
+        p.ti_begin[wake] = self.ti
+        return wake
+
+    # -- kicks and drift -------------------------------------------------------------------------
+    def _open_kick(self, sel):
+        p = self.parts
+        half = 0.5 * self.timeline.dt(p.time_bin[sel])
+        p.vel_full[sel] = p.vel[sel] + p.acc[sel] * half[:, None]
+        A0 = p.A[sel]
+        p.A_full[sel] = np.maximum(A0 + p.dAdt[sel] * half, 0.5 * A0)
+
+    def _close_kick(self, sel):
+        p = self.parts
+        half = 0.5 * self.timeline.dt(p.time_bin[sel])
+        p.vel_full[sel] += p.acc[sel] * half[:, None]
+        p.vel[sel] = p.vel_full[sel]
+        A0 = p.A_full[sel]
+        A = np.maximum(A0 + p.dAdt[sel] * half, 0.5 * A0)
+        if self.u_min > 0:
+            A = np.maximum(A, self.hydro.entropy_floor(p, sel, self.u_min))
+        p.A_full[sel] = A
+        p.A[sel] = A
+
+    def _drift(self, t_next, inactive):
+        """Move every particle to t_next; predict v, A (all) and H, rho, ... (inactive gas)."""
+        p = self.parts
+        tl = self.timeline
+        ddt = t_next - self.t
+        p.pos += p.vel_full * ddt
+        tau = t_next - (tl.time(p.ti_begin) + 0.5 * tl.dt(p.time_bin))
+        p.vel[:] = p.vel_full + p.acc * tau[:, None]
+        gas = self.gas
+        p.A[gas] = np.maximum(p.A_full[gas] + p.dAdt[gas] * tau[gas], 0.5 * p.A_full[gas])
+        p.h[gas] *= np.exp(np.clip(p.div_v[gas] * ddt / self.hydro.p.dim, -0.7, 0.7))
+        self.hydro.predict(p, inactive, ddt)
+
+    # -- one step ------------------------------------------------------------------------------
+    def step(self, t_stop):
+        """Advance to the next sync time (at most t_stop, an output time); returns its dt."""
+        p = self.parts
+        if self.timeline is None or self.timeline.t_end != t_stop:
+            if self.timeline is not None and self.ti != ts.TICKS:
+                raise RuntimeError(f"step({t_stop}) before the segment ending at "
+                                   f"{self.timeline.t_end} is complete")
+            self._begin_segment(t_stop)
+        tl = self.timeline
+        gas = self.gas
+        ti_end = p.ti_begin + ts.dti(p.time_bin)
+        ti_next = int(ti_end[gas].min())
+        t_next = tl.time(ti_next)
+        dt = t_next - self.t
+        active = gas & (ti_end == ti_next)
+        n_active = int(active.sum())
+        self._drift(t_next, gas & ~active)
+        self.t = t_next
+        self.ti = ti_next
+        self._update_tree(n_active, gas.sum())
+        active = gas & (p.ti_begin + ts.dti(p.time_bin) == ti_next)       # in the new order
+        bins_active = np.bincount(p.time_bin[active], minlength=1)
+        step_dt = tl.dt(p.time_bin)
+        self.hydro.density(p, self.tree, active, dt=step_dt)
+        treemod.refit_hmax(self.tree, p.h)
+        self.hydro.force(p, self.tree, active)
+        for src in self.sources:
+            src.apply(p, active, step_dt, self)
+        self._close_kick(active)
+        n_woken = 0
+        if ti_next < ts.TICKS:
+            self._new_bins(active)
+            kicked = active
+            if self.individual and self.limiter:
+                woken = self._wake(active)
+                n_woken = int(woken.sum())
+                kicked = active | woken
+            self._open_kick(kicked)
+        self.step_count += 1
+        self.updates += n_active
+        self.last = {"n_active": n_active, "bins": bins_active, "woken": n_woken}
+        self.check_state()
+        return dt
+
+    def _update_tree(self, n_active, n_gas):
+        self.active_since_build += n_active
+        if self.tree is None or self.active_since_build >= self.rebuild_fraction * n_gas:
+            self._sort_and_build()
+            self.active_since_build = 0
+        else:
+            treemod.refit(self.tree, self.parts.pos, self.parts.h)
+
+    def _sort_and_build(self):
+        """Wrap periodic positions, Morton sort (the store and the scheme state), build the tree."""
+        p = self.parts
         for k in range(3):
             L = self.period[k]
             if L > 0:
                 x = p.pos[:, k]
                 np.mod(x, L, out=x)
                 x[x >= L] -= L
-        gas = p.ptype == 0
-        fac = np.exp(np.clip(p.div_v[gas] * dt / self.hydro.p.dim, -0.7, 0.7))
-        p.h[gas] *= fac
-
-    def step(self, t_stop):
-        """Advance by one global step, at most to t_stop; returns dt."""
-        p = self.parts
-        dt = self.next_dt(t_stop)
-        half = 0.5 * dt
-        self.kick(half)
-        self.drift(dt)
-        # predicted v and A at the end of the step for the density/force passes
-        v_half = p.vel.copy()
-        A_half = p.A.copy()
-        p.vel += p.acc * half
-        gas = p.ptype == 0
-        p.A[gas] = np.maximum(p.A[gas] + p.dAdt[gas] * half, 0.5 * p.A[gas])
-        v_half, A_half = self._sort_and_build(v_half, A_half)
-        self.hydro.density(p, self.tree, gas, dt=dt)
-        treemod.refit_hmax(self.tree, p.h)
-        self.hydro.force(p, self.tree, gas)
-        # closing half kick from the half-step state with the new rates
-        p.vel[:] = v_half
-        p.A[:] = A_half
-        self.kick(half)
-        self.t = self.t + dt if self.t + dt < t_stop else t_stop
-        self.step_count += 1
-        self.updates += int(gas.sum())
-        self.check_state()
-        return dt
-
-    def _sort_and_build(self, *carried):
-        """Morton sort + tree build; returns the `carried` per-particle arrays in the new order."""
-        p = self.parts
         order = treemod.sort_order(p.pos, self.period)
         p.reorder(order)
         self.hydro.reorder(order)
         self.tree = treemod.build(p.pos, p.h, self.period)
-        return tuple(np.ascontiguousarray(a[order]) for a in carried)
 
     # -- diagnostics ---------------------------------------------------------------------------
     def check_state(self):
         p = self.parts
         gas = p.ptype == 0
-        for name in ("pos", "vel", "A", "rho_bar", "acc", "dAdt"):
+        for name in ("pos", "vel", "vel_full", "A", "A_full", "rho_bar", "acc", "dAdt"):
             arr = getattr(p, name)
             if not np.all(np.isfinite(arr)):
                 bad = ~np.isfinite(arr) if arr.ndim == 1 else ~np.all(np.isfinite(arr), axis=1)
                 raise StateError(f"non-finite {name} for {int(bad.sum())} particle(s) "
-                                 f"(first id {int(p.ids[bad][0])}) at t = {self.t:.6g}")
+                                 f"(ids {p.ids[bad][:5].tolist()}) at t = {self.t:.6g}")
         for name in ("A", "rho_bar"):
             arr = getattr(p, name)[gas]
             if np.any(arr <= 0):
-                i = int(np.argmin(arr))
-                raise StateError(f"non-positive {name} = {arr[i]:.3e} for particle id "
-                                 f"{int(p.ids[gas][i])} at t = {self.t:.6g}")
+                bad = arr <= 0
+                raise StateError(f"non-positive {name} = {float(arr.min()):.3e} for "
+                                 f"{int(bad.sum())} particle(s) (ids "
+                                 f"{p.ids[gas][bad][:5].tolist()}) at t = {self.t:.6g}")
 
     def energies(self):
+        """Kinetic and thermal energy and momentum at the current time (predicted where inactive)."""
         p = self.parts
         ekin = 0.5 * float(np.sum(p.mass * np.sum(p.vel ** 2, axis=1)))
         eth = self.hydro.thermal_energy(p)

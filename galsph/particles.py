@@ -34,7 +34,12 @@ FIELDS = {
     "dhdt": ((), np.float64),
     "v_sig": ((), np.float64),
     "acc": ((3,), np.float64),      # hydro (+ gravity) acceleration of the last force pass
-    "time_bin": ((), np.int8),
+    # individual timesteps (integrator.py / timestep.py): `vel` and `A` are the values at the
+    # current time (predicted for inactive particles); the kicked ones drift the particle
+    "vel_full": ((3,), np.float64),  # velocity after the last half kick: x += vel_full dt
+    "A_full": ((), np.float64),     # entropy after the last half kick
+    "time_bin": ((), np.int8),      # step dt = T / 2^time_bin on the timeline of length T
+    "ti_begin": ((), np.int64),     # integer time at which the particle's current step began
 }
 
 
@@ -58,7 +63,10 @@ class Particles:
     dhdt: np.ndarray
     v_sig: np.ndarray
     acc: np.ndarray
+    vel_full: np.ndarray
+    A_full: np.ndarray
     time_bin: np.ndarray
+    ti_begin: np.ndarray
     extra: dict = field(default_factory=dict)   # physics-module fields, same length
 
     @classmethod

@@ -128,6 +128,8 @@ class Run:
         self.log = open(self.outdir / "galsph.log", "w", buffering=1)
         self.energy = open(self.outdir / "energy.csv", "w", buffering=1)
         self.energy.write("time,kinetic,thermal,total,px,py,pz\n")
+        self.timesteps = open(self.outdir / "timesteps.csv", "w", buffering=1)
+        self.timesteps.write("step,time,dt,active,woken,wall,active_per_bin\n")
 
     def resolved(self) -> dict:
         """Values that the config leaves to the code (0 = default), as actually used."""
@@ -164,6 +166,13 @@ class Run:
         self.energy.write(f"{self.integ.t:.12e},{ekin:.12e},{eth:.12e},{ekin + eth:.12e},"
                           f"{mom[0]:.12e},{mom[1]:.12e},{mom[2]:.12e}\n")
 
+    def timestep_row(self, dt, wall):
+        """step, time, dt, active and woken-up particles, wall seconds, 'bin:count ...' of the active."""
+        last = self.integ.last
+        bins = " ".join(f"{b}:{n}" for b, n in enumerate(last["bins"]) if n)
+        self.timesteps.write(f"{self.integ.step_count},{self.integ.t:.12e},{dt:.6e},"
+                             f"{last['n_active']},{last['woken']},{wall:.4e},{bins}\n")
+
     # -- the loop ------------------------------------------------------------------------------
     def execute(self) -> list[Path]:
         s = self.setup
@@ -173,9 +182,13 @@ class Run:
         hydro = Hydro(s.hydro_params, s.period)
         tm = cfg.time
         t0, t1 = cfg.simulation["t_begin"], cfg.simulation["t_end"]
+        hyd = cfg.hydro
+        u_min = max(hyd["min_u"], units.u_from_temperature(
+            hyd["min_temperature"], hyd["mean_molecular_weight"], hyd["gamma"]))
         self.integ = Integrator(s.parts, hydro, s.period, courant=tm["courant"],
                                 dt_max=tm["dt_max"] or (t1 - t0), dt_min=tm["dt_min"],
-                                t_begin=t0)
+                                t_begin=t0, individual=tm["individual"], limiter=tm["limiter"],
+                                u_min=u_min)
         self.say(f"galsph {__version__}: {s.parts.n} particles, scheme {s.hydro_params.scheme}, "
                  f"kernel {s.hydro_params.kernel}, N_ngb {s.hydro_params.n_ngb:g}, "
                  f"dimensions {s.hydro_params.dim}")
@@ -188,9 +201,11 @@ class Run:
                 while self.integ.t < t_out:
                     wall = wallclock.time()
                     dt = self.integ.step(t_out)
+                    wall = wallclock.time() - wall
+                    self.timestep_row(dt, wall)
                     if self.integ.step_count % cfg.output["energy_every"] == 0:
                         self.energy_row()
-                    self.progress(t0, t1, dt, wallclock.time() - wall)
+                    self.progress(t0, t1, dt, wall)
                 written.append(self.snapshot())
         except (HydroError, StateError) as exc:
             diag = self.snapshot("diagnostic.hdf5")
@@ -204,13 +219,14 @@ class Run:
                  f"({rate:.3g} particle updates/s incl. set-up)")
         self.log.close()
         self.energy.close()
+        self.timesteps.close()
         return written
 
     def progress(self, t0, t1, dt, wall_step):
         if self.quiet:
             return
         frac = (self.integ.t - t0) / (t1 - t0)
-        rate = self.integ.parts.n / wall_step if wall_step > 0 else 0.0
+        rate = self.integ.last["n_active"] / wall_step if wall_step > 0 else 0.0
         bar = "#" * int(30 * frac)
         line = (f"\r[{bar:<30}] {100 * frac:5.1f}%  t = {self.integ.t:.5g}  dt = {dt:.3e}  "
                 f"step {self.integ.step_count}  {rate:.3g} updates/s")

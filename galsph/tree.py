@@ -218,6 +218,15 @@ def refit_hmax(tree: Tree, h: np.ndarray) -> None:
     _refit_hmax(tree.start, tree.count, tree.first_child, tree.n_child, h, tree.hmax)
 
 
+def refit(tree: Tree, pos: np.ndarray, h: np.ndarray) -> None:
+    """Update node boxes and hmax after the particles moved, keeping the node ranges.
+
+    The tree stays valid (every box holds its particles) but loosens as the Morton order ages;
+    the integrator rebuilds it once enough particles have been active since the last build."""
+    _node_bounds(tree.start, tree.count, tree.first_child, tree.n_child, pos, h, tree.lo,
+                 tree.hi, tree.hmax)
+
+
 @njit(cache=True, inline="always")
 def box_gap2(lo1, hi1, lo2, hi2, period):
     """Squared distance between two axis-aligned boxes (minimum image on periodic axes)."""

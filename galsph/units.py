@@ -18,3 +18,9 @@ UNIT_ENERGY_CGS = UNIT_MASS_CGS * UNIT_VELOCITY_CGS**2
 G_CODE = float((unyt.G * UNIT_MASS_CGS * unyt.g
                 / (UNIT_LENGTH_CGS * unyt.cm) / (UNIT_VELOCITY_CGS * unyt.cm / unyt.s) ** 2)
                .to("dimensionless").value)
+
+
+def u_from_temperature(T: float, mu: float, gamma: float) -> float:
+    """Specific internal energy u = k_B T / ((gamma - 1) mu m_H) in code units (km/s)^2."""
+    u_cgs = (unyt.kb * T * unyt.K / ((gamma - 1.0) * mu * unyt.mh)).in_cgs().value
+    return float(u_cgs) / UNIT_VELOCITY_CGS ** 2

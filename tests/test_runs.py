@@ -37,18 +37,28 @@ def _energy(outdir):
 SOD = ((1.0, 1.0, 0.0), (0.125, 0.1, 0.0))
 
 
+@pytest.mark.parametrize("individual", [True, False])
 @pytest.mark.parametrize("scheme", ["pressure-entropy", "density-entropy"])
-def test_sod_1d(tmp_path, scheme):
+def test_sod_1d(tmp_path, scheme, individual):
     run = _copy("sod_1d", tmp_path)
-    res = _run(run, f"hydro.scheme={scheme}")
+    res = _run(run, f"hydro.scheme={scheme}", f"time.individual={str(individual).lower()}")
     assert "snapshots in" in res.stdout
     parts, hdr = read_snapshot(run / "output" / "snapshot_001.hdf5")
     assert hdr["Time"] == pytest.approx(0.2) and hdr["SPHScheme"] == scheme
     l1 = riemann_l1(parts, hdr, *SOD, 1.4, 1.0, (0.6, 1.5))
     assert l1 < 0.010, l1
     e = _energy(run / "output")
-    assert abs(e["total"][-1] / e["total"][0] - 1) < 5e-3
-    assert np.max(np.abs(e["px"])) < 1e-12 * np.sum(parts.mass) * 1.0
+    assert abs(e["total"][-1] / e["total"][0] - 1) < 5e-4
+    steps = np.genfromtxt(run / "output" / "timesteps.csv", delimiter=",", names=True,
+                          dtype=None, encoding="utf-8")
+    pscale = np.sum(parts.mass) * np.max(np.abs(parts.vel))
+    if individual:
+        assert np.mean(steps["active"]) < 0.9 * parts.n      # the bins really differ
+        # pair forces are evaluated at different times: O(dt^2) momentum error, not round-off
+        assert np.max(np.abs(e["px"])) < 1e-6 * pscale
+    else:
+        assert np.all(steps["active"] == parts.n)
+        assert np.max(np.abs(e["px"])) < 1e-13 * pscale
 
 
 def _sod3d(tmp_path, *extra):
@@ -66,7 +76,7 @@ def test_sod_3d_conserves_and_converges(tmp_path):
     assert abs(e["total"][-1] / e["total"][0] - 1) < 5e-3
     # momentum scale: total mass times the largest velocity
     pscale = np.sum(parts.mass) * np.max(np.abs(parts.vel))
-    assert np.max(np.abs(np.column_stack([e["px"], e["py"], e["pz"]]))) < 1e-12 * pscale
+    assert np.max(np.abs(np.column_stack([e["px"], e["py"], e["pz"]]))) < 1e-6 * pscale
 
 
 def test_sod_3d_unequal_masses_close_to_equal_masses(tmp_path):
@@ -80,15 +90,15 @@ def test_sod_3d_unequal_masses_close_to_equal_masses(tmp_path):
 
 def test_sedov_3d_small(tmp_path):
     run = _copy("sedov", tmp_path)
-    _run(run, "ics.resolution=16", "output.times=[]")
+    _run(run, "ics.resolution=24", "output.times=[]")
     parts, hdr = read_snapshot(run / "output" / "snapshot_001.hdf5")
     box = np.asarray(hdr["BoxSizeXYZ"])
     rb, rho_b, _ = radial_profile(parts, 0.5 * box, box)
     R = rb[np.argmax(rho_b)]
     R_exact = shock_radius(1.0, 1.0, hdr["Time"], 5 / 3, 3)
-    assert abs(R / R_exact - 1) < 0.15, (R, R_exact)
+    assert abs(R / R_exact - 1) < 0.08, (R, R_exact)
     e = _energy(run / "output")
-    assert abs(e["total"][-1] / e["total"][0] - 1) < 0.02
+    assert abs(e["total"][-1] / e["total"][0] - 1) < 0.01
 
 
 def test_yt_reads_a_run_snapshot(tmp_path):

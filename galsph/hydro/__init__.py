@@ -2,7 +2,9 @@
 
 Each scheme module exports the names in `SCHEME_API`: NAME, weights(mass, A, gamma) -> x,
 finish_density(...) (P, rho_bar, c, F from the density sums), entropy_from_u(u, rho_bar, gamma),
-coupling_weights(x, y, gamma) -> Z and entropy_rate(du, A, rho_bar, y, S, gamma) -> dA/dt.
+coupling_weights(x, y, gamma) -> Z, entropy_rate(du, A, rho_bar, y, S, gamma) -> dA/dt and
+smoothed_sum(rho_bar, A, gamma) -> y (the sum y = sum_j x_j W_ij in terms of rho_bar and A, for
+predicting inactive particles).
 `Hydro` runs the passes in order on a `Particles` store and a `tree.Tree`.
 """
 from __future__ import annotations
@@ -19,7 +21,7 @@ from .viscosity import balsara, cullen_dehnen_update
 
 SCHEMES = {psph.NAME: psph, sph.NAME: sph}
 SCHEME_API = ("NAME", "weights", "finish_density", "entropy_from_u", "coupling_weights",
-              "entropy_rate")
+              "entropy_rate", "smoothed_sum")
 
 # default N_ngb per kernel and dimension (support-radius convention)
 DEFAULT_NGB = {
@@ -81,7 +83,7 @@ class Hydro:
             self.R = np.zeros(n)
             self.alpha_eff = np.zeros(n)
             self.du_visc = np.zeros(n)
-            self.min_ngb_bin = np.zeros(n, np.int8)
+            self.max_ngb_bin = np.zeros(n, np.int8)
             self.S = np.zeros(n)
             self.x_density = np.zeros(n)
 
@@ -90,7 +92,7 @@ class Hydro:
         if self.sums is None:
             return
         self.sums.reorder(order)
-        for k in ("F", "shear2", "ddiv_dt", "R", "alpha_eff", "du_visc", "min_ngb_bin", "S", "x_density"):
+        for k in ("F", "shear2", "ddiv_dt", "R", "alpha_eff", "du_visc", "max_ngb_bin", "S", "x_density"):
             setattr(self, k, np.ascontiguousarray(getattr(self, k)[order]))
 
     @staticmethod
@@ -100,10 +102,14 @@ class Hydro:
 
     # -- passes ------------------------------------------------------------------------------
     def density(self, parts, tree, active, dt=0.0, iterate_h=True):
-        """Smoothing lengths, density sums, P, rho_bar, c, F, gradients and the viscosity switch."""
+        """Smoothing lengths, density sums, P, rho_bar, c, F, gradients and the viscosity switch.
+
+        dt: the step each active particle just completed (scalar or per particle), for the
+        viscosity-switch decay."""
         p = self.p
         n = parts.n
         self._ensure(n)
+        dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=np.float64), (n,)))
         s = self.sums
         x = self.scheme.weights(parts.mass, parts.A, p.gamma)
         tol = p.h_tolerance if iterate_h else np.inf
@@ -155,10 +161,34 @@ class Hydro:
         force_pass(*self._tree_args(tree), parts.pos, parts.vel, parts.mass, parts.h, x, Q,
                    self.F, parts.rho, parts.c, self.alpha_eff, parts.div_v,
                    parts.time_bin, Z, active, self.period, p.dim, self.kid, self.sigma,
-                   parts.acc, self.du_visc, parts.v_sig, self.R, self.min_ngb_bin, self.S)
+                   parts.acc, self.du_visc, parts.v_sig, self.R, self.max_ngb_bin, self.S)
         a = active
         parts.dAdt[a] = self.scheme.entropy_rate(self.du_visc[a], parts.A[a], parts.rho_bar[a],
                                                  s.y[a], self.S[a], p.gamma)
+
+    def predict(self, parts, mask, dt):
+        """Drift the density-pass state of the `mask` particles by dt (they get no density pass):
+
+            rho, rho_bar <- rho, rho_bar exp(-div v dt),  y = y(rho_bar, A),  P = A rho_bar^gamma,
+            c = sqrt(gamma P / rho_bar),
+        with A their entropy at the new time (predicted by the integrator beforehand)."""
+        if self.sums is None or not np.any(mask):
+            return
+        g = self.p.gamma
+        f = np.exp(np.clip(-parts.div_v[mask] * dt, -2.0, 2.0))
+        parts.rho[mask] *= f
+        rho_bar = parts.rho_bar[mask] * f
+        A = parts.A[mask]
+        parts.rho_bar[mask] = rho_bar
+        parts.P_bar[mask] = A * rho_bar ** g
+        parts.c[mask] = np.sqrt(g * A * rho_bar ** (g - 1.0))
+        self.sums.y[mask] = self.scheme.smoothed_sum(rho_bar, A, g)
+        self.x_density[mask] = self.scheme.weights(parts.mass[mask], A, g)
+
+    def entropy_floor(self, parts, mask, u_min):
+        """The entropy of u = u_min at the mask particles' rho_bar: (gamma - 1) u_min / rho_bar^(gamma - 1)."""
+        g = self.p.gamma
+        return self.scheme.entropy_from_u(u_min, parts.rho_bar[mask], g)
 
     def init_entropy(self, parts, tree, u=None, A=None, tol=1e-6, max_iter=100):
         """Set A (given directly, or from u: for pressure-entropy iterate A <-> rho_bar at fixed H,

@@ -11,9 +11,10 @@ with Pi_ij = -(alpha_i + alpha_j)/4 v_sig,ij w_ij / rho_ij for w_ij = v_ij.r_ij/
 v_sig,ij = c_i + c_j - 3 w_ij, rho_ij = (rho_i + rho_j)/2 (mass densities), dWbar = (dW(H_i) + dW(H_j))/2,
 and the viscous heating du_i/dt = 1/2 sum_j m_j Pi_ij w_ij dWbar_ij/dr.  Q_i = x_i P_i / y_i^2 is
 precomputed per particle.  The pass also returns
-v_sig,i = max_j v_sig,ij, the CD10 ratio R_i = sum_j sign(div v_j) m_j W_ij(H_i) / rho_i and the
-smallest time bin among the neighbours, and S_i = sum_j Z_j W_ij(H_j) (self included), which
-the pressure-entropy scheme needs for its energy-conserving entropy equation (see psph.py).
+v_sig,i = max_j v_sig,ij, the CD10 ratio R_i = sum_j sign(div v_j) m_j W_ij(H_i) / rho_i, the
+largest time bin (shortest step) among the neighbours r_ij < max(H_i, H_j) for the limiter, and
+S_i = sum_j Z_j W_ij(H_j) (self included), which the pressure-entropy scheme needs for its
+energy-conserving entropy equation (see psph.py).
 """
 from __future__ import annotations
 
@@ -35,8 +36,8 @@ def _sign(v):
 def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                pos, vel, mass, h, x, Q, F, rho, c, alpha, div_v, time_bin, Z, active, period,
                dim, kernel, sigma,
-               acc, du_visc, v_sig, R, min_ngb_bin, S):
-    """Hydro accelerations, viscous heating rate, v_sig, R and min neighbour bin (active particles)."""
+               acc, du_visc, v_sig, R, max_ngb_bin, S):
+    """Hydro accelerations, viscous heating rate, v_sig, R, S and max neighbour bin (active particles)."""
     dnorm = np.empty(h.shape[0])            # sigma / H_j^(d+1), for dW(H_j)/dr
     hinv = np.empty(h.shape[0])
     for j in prange(h.shape[0]):
@@ -76,7 +77,7 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
             vs_max = 2.0 * ci
             rsum = 0.0
             ssum = 0.0
-            bmin = time_bin[i]
+            bmax = -1
             minv = 1.0 / mass[i]
             hinv_i = 1.0 / Hi
             norm_i = sigma * hinv_i ** dim
@@ -107,6 +108,7 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                     continue
                 if r2 == 0.0:
                     continue                    # coincident particles exert no force
+                bmax = max(bmax, time_bin[j])
                 rr = math.sqrt(r2)
                 rinv = 1.0 / rr
                 dWi = 0.0
@@ -116,8 +118,6 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                     w, dw = w_and_dw(q, kernel, dim)
                     dWi = norm_i * hinv_i * dw
                     rsum += mass[j] * norm_i * w * _sign(div_v[j])
-                    if time_bin[j] < bmin:
-                        bmin = time_bin[j]
                 if rr < Hj:
                     wj, dwj = w_and_dw(rr * hinv[j], kernel, dim)
                     dWj = dnorm[j] * dwj
@@ -145,5 +145,5 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
             du_visc[i] = du
             v_sig[i] = vs_max
             R[i] = rsum / rho[i]
-            min_ngb_bin[i] = bmin
+            max_ngb_bin[i] = bmax
             S[i] = ssum

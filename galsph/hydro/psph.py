@@ -57,3 +57,8 @@ def entropy_rate(du, A, rho_bar, y, S, gamma):
 def entropy_from_u(u, rho_bar, gamma):
     """A = (gamma - 1) u / rho_bar^(gamma - 1)."""
     return (gamma - 1.0) * u / rho_bar ** (gamma - 1.0)
+
+
+def smoothed_sum(rho_bar, A, gamma):
+    """y = rho_bar A^(1/gamma)."""
+    return rho_bar * A ** (1.0 / gamma)

@@ -48,3 +48,8 @@ def entropy_rate(du, A, rho_bar, y, S, gamma):
 def entropy_from_u(u, rho_bar, gamma):
     """A = (gamma - 1) u / rho^(gamma - 1)."""
     return (gamma - 1.0) * u / rho_bar ** (gamma - 1.0)
+
+
+def smoothed_sum(rho_bar, A, gamma):
+    """y = rho (the weights are the masses)."""
+    return rho_bar.copy()

@@ -114,7 +114,7 @@ def cullen_dehnen_update(alpha, div_v, ddiv_dt, shear2, R, v_sig, h, dt, active,
         if a < a_loc:
             a = a_loc
         else:
-            a = a_loc + (a - a_loc) * math.exp(-2.0 * decay_length * vs * dt / H)
+            a = a_loc + (a - a_loc) * math.exp(-2.0 * decay_length * vs * dt[i] / H)
         alpha[i] = max(a, alpha_min)
 
 

@@ -1,0 +1,153 @@
+"""Power-of-two timestep bins on an integer timeline, the timestep limiter and its wake-ups.
+
+A timeline spans one segment [t_a, t_a + T] between synchronisation points (the output times):
+integer times ti in [0, 2^MAX_DEPTH] map to t(ti) = t_a + T ti / 2^MAX_DEPTH.  A particle in bin b
+has the step dt_b = T / 2^b (dti_b = 2^(MAX_DEPTH - b) ticks); its steps begin at multiples of
+dti_b, so all bins end together at the segment end and snapshots are synchronised states.
+
+Rules (psph.md §4; GADGET-2 `timestep.c`, SWIFT `timeline.h`, Saitoh & Makino 2009, Durier &
+Dalla Vecchia 2012):
+  * b_i = smallest b with T / 2^b <= dt_i (the criteria), at least b_min (dt_max);
+  * a step may shrink at any of the particle's step boundaries, but grow only by one bin, and only
+    where the current integer time is a multiple of the larger step;
+  * limiter: b_i >= max_j b_j - 2 over neighbours j (r_ij < max(H_i, H_j)), i.e. no particle steps
+    more than 4x longer than a neighbour; inactive particles that violate this after their active
+    neighbours took new bins are woken up (their step is cut at the current time, see
+    integrator.Integrator._wake).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .tree import collect_candidates, separation
+
+MAX_DEPTH = 56                      # ticks per segment 2^56; bins 0 .. MAX_BIN
+MAX_BIN = MAX_DEPTH - 1
+TICKS = np.int64(1) << np.int64(MAX_DEPTH)
+LIMITER_DELTA = 2                   # largest allowed bin difference between neighbours
+
+
+class Timeline:
+    """Integer timeline of one segment [t_begin, t_end]."""
+
+    def __init__(self, t_begin: float, t_end: float):
+        self.t_begin = float(t_begin)
+        self.t_end = float(t_end)
+        self.T = self.t_end - self.t_begin
+
+    def time(self, ti):
+        """t(ti) = t_a + T ti / 2^MAX_DEPTH, for an integer or an array of them."""
+        if np.ndim(ti) == 0:
+            return self.t_end if int(ti) == TICKS else self.t_begin + self.T * (int(ti) / float(TICKS))
+        return self.t_begin + self.T * (np.asarray(ti, dtype=np.float64) / float(TICKS))
+
+    def dt(self, bins):
+        """dt_b = T / 2^b."""
+        return self.T * np.ldexp(1.0, -np.asarray(bins, dtype=np.int64))
+
+    def bins_for(self, dt, b_min=0):
+        """Smallest bin b >= b_min with T / 2^b <= dt (MAX_BIN + 1 where even that is too long)."""
+        dt = np.asarray(dt, dtype=np.float64)
+        with np.errstate(divide="ignore"):
+            b = np.ceil(np.log2(self.T / dt))
+        b = np.clip(np.nan_to_num(b, nan=MAX_BIN + 1, posinf=MAX_BIN + 1), b_min, MAX_BIN + 1)
+        b = b.astype(np.int64)
+        too_long = (b <= MAX_BIN) & (self.dt(b) > dt)        # log2 round-off
+        b[too_long] += 1
+        return b
+
+    def max_step_bin(self, dt_max: float) -> int:
+        """b_min: the largest step T / 2^b not exceeding dt_max."""
+        if dt_max <= 0 or dt_max >= self.T:
+            return 0
+        return int(self.bins_for(np.array([dt_max]))[0])
+
+
+def dti(bins):
+    """Step length in ticks, 2^(MAX_DEPTH - b)."""
+    return np.left_shift(np.int64(1), (MAX_DEPTH - np.asarray(bins, dtype=np.int64)))
+
+
+def restrict_growth(b_new, b_old, ti_now):
+    """Allow a longer step only one bin at a time and only where ti_now is on its grid."""
+    b_up = np.maximum(b_old - 1, 0)
+    aligned = (ti_now % dti(b_up)) == 0
+    allowed = np.where(aligned, b_up, b_old)
+    return np.maximum(b_new, allowed)
+
+
+def align_to(bins, ti_now):
+    """Smallest b' >= b such that a step of bin b' can begin at ti_now."""
+    bins = np.array(bins, dtype=np.int64)
+    while True:
+        bad = (ti_now % dti(bins)) != 0
+        if not np.any(bad):
+            return bins
+        bins[bad] += 1
+
+
+@njit(cache=True, parallel=True)
+def neighbour_max_bin(tstart, tcount, first, nchild, tlo, thi, thmax, groups, pos, h, bins,
+                      select, period, out):
+    """out_i = max_j bins_j over neighbours r_ij < max(H_i, H_j), j != i, for selected i."""
+    for gi in prange(groups.shape[0]):
+        g = groups[gi]
+        s = tstart[g]
+        e = s + tcount[g]
+        radius = 0.0
+        for i in range(s, e):
+            if select[i]:
+                radius = max(radius, h[i])
+        if radius == 0.0:
+            continue
+        cj = np.empty(512, np.int64)
+        cx = np.empty((4, 512))
+        cj, cx, nc, exact = collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax,
+                                               g, radius, True, period, pos, h, cj, cx)
+        for i in range(s, e):
+            if not select[i]:
+                continue
+            Hi2 = h[i] * h[i]
+            bmax = -1
+            for k in range(nc):
+                dx, dy, dz = separation(cx, k, pos[i, 0], pos[i, 1], pos[i, 2], exact, period)
+                r2 = dx * dx + dy * dy + dz * dz
+                if (r2 < Hi2 or r2 < cx[3, k] * cx[3, k]) and cj[k] != i:
+                    bmax = max(bmax, bins[cj[k]])
+            out[i] = bmax
+
+
+@njit(cache=True, parallel=True)
+def flag_wakeups(tstart, tcount, first, nchild, tlo, thi, thmax, groups, pos, h, bins, active,
+                 period, wake):
+    """wake_j = True for inactive j with bins_j < bins_i - LIMITER_DELTA next to an active i.
+
+    Every writer stores True, so the result does not depend on thread order."""
+    for gi in prange(groups.shape[0]):
+        g = groups[gi]
+        s = tstart[g]
+        e = s + tcount[g]
+        radius = 0.0
+        for i in range(s, e):
+            if active[i]:
+                radius = max(radius, h[i])
+        if radius == 0.0:
+            continue
+        cj = np.empty(512, np.int64)
+        cx = np.empty((4, 512))
+        cj, cx, nc, exact = collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax,
+                                               g, radius, True, period, pos, h, cj, cx)
+        for i in range(s, e):
+            if not active[i]:
+                continue
+            Hi2 = h[i] * h[i]
+            limit = bins[i] - LIMITER_DELTA
+            for k in range(nc):
+                j = cj[k]
+                if active[j] or bins[j] >= limit:
+                    continue
+                dx, dy, dz = separation(cx, k, pos[i, 0], pos[i, 1], pos[i, 2], exact, period)
+                r2 = dx * dx + dy * dy + dz * dz
+                if r2 < Hi2 or r2 < cx[3, k] * cx[3, k]:
+                    wake[j] = True
