@@ -1,6 +1,7 @@
 """Analysis helpers: yt loading with the file's own units, and comparisons with exact solutions.
 
-The run-directory scripts (`runs/<problem>/analyse.py`) call `riemann_report` or `sedov_report`,
+The run-directory scripts (`runs/<problem>/analyse.py`) call `riemann_report`, `sedov_report` or
+`noh_report`,
 which read the last snapshot of every output directory of the run (one per scheme), print the
 metric and write a PNG profile plot beside the config.
 """
@@ -11,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .exact import riemann_solution, sedov_profile, shock_radius
+from .exact import noh_density, noh_shock_radius, riemann_solution, sedov_profile, shock_radius
 from .io.snapshot import read_snapshot
 
 
@@ -189,6 +190,92 @@ def sedov_report(rundir, png="profile.png"):
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     ax.set_title(f"Sedov blast, t = {t:.3g}, E = {E:g}, gamma = {gamma:.4g}")
+    fig.tight_layout()
+    fig.savefig(rundir / png, dpi=120)
+    plt.close(fig)
+    print(f"plot written to {rundir / png}")
+    return out
+
+
+# -- Noh implosion -----------------------------------------------------------------------------
+
+def noh_metrics(parts, header, rho0=1.0, v0=1.0, gamma=5.0 / 3.0, r_max=0.3):
+    """Post-shock density, central density, shock radius and L1 against the Noh solution.
+
+    post: mean rho over r_s/4 < r < 3 r_s/4 (exact rho0 ((gamma+1)/(gamma-1))^d); centre: mean
+    rho within r_s/4 (the wall-heating dip); shock: where the density in 100 radial bins first
+    drops below the mean of the exact post-shock and pre-shock values, searching outward from
+    r_s/2; l1: mean |rho - rho_exact| / rho_exact over r < r_max (inside the undisturbed inflow).
+    """
+    dim = int(header.get("Dimensions", 3))
+    t = header["Time"]
+    box = np.asarray(header["BoxSizeXYZ"], float)
+    d = parts.pos - 0.5 * box
+    r = np.sqrt(np.sum(d[:, :dim] ** 2, axis=1))
+    rs = noh_shock_radius(t, v0, gamma)
+    rho_post = rho0 * ((gamma + 1.0) / (gamma - 1.0)) ** dim
+    rho_pre = rho0 * (1.0 + v0 * t / rs) ** (dim - 1)         # just ahead of the shock
+    post = (r > 0.25 * rs) & (r < 0.75 * rs)
+    centre = r < 0.25 * rs
+    edges = np.linspace(0.0, r_max, 101)
+    idx = np.digitize(r, edges) - 1
+    ok = (idx >= 0) & (idx < 100)
+    cnt = np.bincount(idx[ok], minlength=100)
+    rho_b = np.bincount(idx[ok], weights=parts.rho[ok], minlength=100) / np.maximum(cnt, 1)
+    mids = 0.5 * (edges[1:] + edges[:-1])
+    level = 0.5 * (rho_post + rho_pre)
+    r_shock = np.nan
+    for k in np.nonzero(mids > 0.5 * rs)[0]:
+        if cnt[k] and rho_b[k] < level:
+            r_shock = float(mids[k])
+            break
+    inner = r < r_max
+    ex = noh_density(r[inner], t, dim, rho0, v0, gamma)
+    return {"t": t, "dim": dim, "r_s": rs, "rho_post_exact": rho_post,
+            "rho_post": float(np.mean(parts.rho[post])) if post.any() else np.nan,
+            "rho_centre": float(np.mean(parts.rho[centre])) if centre.any() else np.nan,
+            "r_shock": r_shock,
+            "l1": float(np.mean(np.abs(parts.rho[inner] - ex) / ex)),
+            "r": r, "bins": (mids, rho_b)}
+
+
+def noh_report(rundir, png="profile.png"):
+    """Print the Noh metrics of each output directory's last snapshot and plot rho(r)."""
+    rundir = Path(rundir)
+    cfg = _read_config(rundir)
+    ics = cfg["ics"]
+    gamma = cfg.get("hydro", {}).get("gamma", 5.0 / 3.0)
+    rho0, v0 = ics.get("rho", 1.0), ics.get("v", 1.0)
+    runs = last_snapshots(rundir)
+    if not runs:
+        raise SystemExit(f"{rundir}: no snapshots found; run `galsph run {rundir}` first")
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.8))
+    out = {}
+    for c, (name, snap) in zip(["tab:blue", "tab:red", "tab:green", "tab:purple"], runs.items()):
+        parts, hdr = read_snapshot(snap)
+        m = noh_metrics(parts, hdr, rho0, v0, gamma)
+        out[name] = m
+        print(f"{snap}: {hdr['SPHScheme']}, t = {m['t']:.4g}, N = {parts.n}: post-shock density "
+              f"{m['rho_post']:.2f} (exact {m['rho_post_exact']:g}), centre {m['rho_centre']:.2f}, "
+              f"shock at r = {m['r_shock']:.4f} (exact t/3 = {m['r_s']:.4f}, "
+              f"{100 * (m['r_shock'] / m['r_s'] - 1):+.1f} %), L1(rho)/rho over r < 0.3 = "
+              f"{m['l1']:.3f}")
+        ax.plot(m["r"], parts.rho, ".", ms=0.6, alpha=0.15, color=c)
+        ax.plot(*m["bins"], "-", color=c, lw=1.5,
+                label=f"{hdr['SPHScheme']}, N = {parts.n}: post-shock {m['rho_post']:.1f}")
+        t, dim = m["t"], m["dim"]
+    rr = np.linspace(1e-3, 0.5, 2000)
+    ax.plot(rr, noh_density(rr, t, dim, rho0, v0, gamma), "k-", lw=1.2, label="exact")
+    ax.set_xlim(0, 0.5)
+    ax.set_ylim(0, 1.3 * rho0 * ((gamma + 1) / (gamma - 1)) ** dim)
+    ax.set_xlabel("r")
+    ax.set_ylabel(r"density $\rho$")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.set_title(f"Noh implosion, {dim}D, t = {t:.3g}, gamma = {gamma:.4g}")
     fig.tight_layout()
     fig.savefig(rundir / png, dpi=120)
     plt.close(fig)

@@ -71,6 +71,8 @@ class Integrator:
         p.v_sig[:] = 2.0 * p.c
         gas = self.gas
         self.hydro.force(p, self.tree, gas)
+        for src in self.sources:              # accelerations and rates at t_begin (no change: dt = 0)
+            src.apply(p, gas, np.zeros(p.n), self)
         if self.u_min > 0:
             p.A[gas] = np.maximum(p.A[gas], self.hydro.entropy_floor(p, gas, self.u_min))
         p.vel_full[:] = p.vel

@@ -10,4 +10,5 @@ from . import shocks
 PROBLEMS = {
     "riemann": (shocks.RIEMANN_SCHEMA, shocks.make_riemann),
     "sedov": (shocks.SEDOV_SCHEMA, shocks.make_sedov),
+    "noh": (shocks.NOH_SCHEMA, shocks.make_noh),
 }

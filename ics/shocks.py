@@ -1,4 +1,5 @@
-"""Shock problems: a general Riemann problem (Sod and any left/right state) and the Sedov blast."""
+"""Shock problems: a general Riemann problem (Sod and any left/right state), the Sedov blast and the
+Noh implosion."""
 from __future__ import annotations
 
 import numpy as np
@@ -38,6 +39,17 @@ SEDOV_SCHEMA = {
     "lattice": Key("str", "auto", choices=("auto",) + LATTICES),
     "inject_ngb": Key("float", 0.0, min=0.0,
                       help="kernel neighbour number of the energy deposit (0 = [hydro] n_ngb)"),
+}
+
+NOH_SCHEMA = {
+    "problem": Key("str", "noh"),
+    "rho": Key("float", 1.0, min=0.0, exclusive_min=True),
+    "P": Key("float", 1e-6, min=0.0, exclusive_min=True, help="pressure of the cold inflow"),
+    "v": Key("float", 1.0, min=0.0, exclusive_min=True, help="inflow speed towards the centre"),
+    "radius": Key("float", 0.0, min=0.0,
+                  help="keep the particles within this distance of the centre (0 = whole box)"),
+    "resolution": Key("int", REQUIRED, min=2, max=100000, help="lattice cells per unit length"),
+    "lattice": Key("str", "auto", choices=("auto",) + LATTICES),
 }
 
 
@@ -127,4 +139,27 @@ def make_sedov(params, ctx) -> Particles:
                          f"radius {H:.3g}")
     u += params["energy"] * w / (m * w.sum())
     parts.extra["u"] = u
+    return parts
+
+
+def make_noh(params, ctx) -> Particles:
+    """Uniform lattice streaming at speed v towards the box centre (v = -v r_hat), optionally cut
+    to a sphere of `radius`; entropy A = P / rho^gamma."""
+    dim, box = ctx["dim"], ctx["box"]
+    lo = np.zeros(3)
+    hi = np.zeros(3)
+    hi[:dim] = box[:dim]
+    pts, vol = _block(lo, hi, 1.0 / params["resolution"], dim, lattice_kind(params, dim))
+    d = pts - 0.5 * hi
+    r = np.sqrt(np.sum(d ** 2, axis=1))
+    if params["radius"] > 0:
+        keep = r < params["radius"]
+        if not np.any(keep):
+            raise ValueError(f"radius = {params['radius']:g}: no particle inside")
+        pts, d, r = pts[keep], d[keep], r[keep]
+    n = len(pts)
+    vel = -params["v"] * d / np.where(r > 0, r, 1.0)[:, None]
+    parts = Particles.gas(pts, vel, np.full(n, params["rho"] * vol),
+                          h=np.full(n, _support(1.0 / vol, ctx["n_ngb"], dim)))
+    parts.extra["A"] = np.full(n, params["P"] / params["rho"] ** ctx["gamma"])
     return parts

@@ -1,0 +1,204 @@
+"""Power-of-two bins, the limiter and wake-ups, and the individual-timestep integrator."""
+import numpy as np
+import pytest
+
+from galsph import timestep as ts
+from galsph import tree
+from galsph.hydro import Hydro, HydroParams
+from galsph.ics.lattice import lattice
+from galsph.integrator import Integrator, StateError
+from galsph.particles import Particles
+
+
+# -- the timeline --------------------------------------------------------------------------------
+
+def test_bins_are_the_largest_power_of_two_step_within_the_criterion():
+    tl = ts.Timeline(0.3, 0.8)
+    dt = np.array([1.0, 0.5, 0.4999999, 0.25, 0.1, 1e-6, 0.5 / 2 ** 20])
+    b = tl.bins_for(dt)
+    step = tl.dt(b)
+    assert np.all(step <= dt)
+    assert np.all((b == 0) | (2 * step > dt))          # the next larger step would be too long
+    assert b.tolist()[:4] == [0, 0, 1, 1] and b[-1] == 20
+    assert tl.bins_for(np.array([0.4]), b_min=3)[0] == 3
+    assert tl.max_step_bin(0.2) == 2 and tl.max_step_bin(0.0) == 0
+    assert tl.time(ts.TICKS) == 0.8 and tl.time(0) == 0.3
+    assert tl.time(ts.TICKS // 4) == pytest.approx(0.425, abs=1e-15)
+
+
+def test_growth_only_one_bin_and_only_on_the_grid():
+    b_old = np.array([5, 5, 5, 0])
+    ti = 3 * ts.dti(5)                                   # a multiple of dti(5) but not of dti(4)
+    assert ts.restrict_growth(np.array([2, 5, 7, 0]), b_old, ti).tolist() == [5, 5, 7, 0]
+    ti = 2 * ts.dti(5)                                   # on the grid of bin 4
+    assert ts.restrict_growth(np.array([2, 5, 7, 0]), b_old, ti).tolist() == [4, 5, 7, 0]
+    assert ts.align_to(np.array([2, 3, 6]), 3 * ts.dti(5)).tolist() == [5, 5, 6]
+
+
+def _brute_ngb_max_bin(pos, h, bins, period):
+    d = pos[:, None, :] - pos[None, :, :]
+    for k in range(3):
+        if period[k] > 0:
+            d[:, :, k] -= period[k] * np.round(d[:, :, k] / period[k])
+    r = np.sqrt((d ** 2).sum(-1))
+    ngb = (r < np.maximum(h[:, None], h[None, :])) & ~np.eye(len(pos), dtype=bool)
+    return np.where(ngb, bins[None, :], -1).max(1), ngb
+
+
+@pytest.mark.parametrize("periodic", [True, False])
+def test_limiter_neighbour_loops_equal_brute_force(periodic):
+    rng = np.random.default_rng(3)
+    n = 700
+    pos = rng.random((n, 3))
+    pos[:200] = 0.4 + 0.1 * rng.random((200, 3))
+    period = np.ones(3) if periodic else np.zeros(3)
+    order = tree.sort_order(pos, period)
+    pos = pos[order]
+    h = 0.05 + 0.1 * rng.random(n)
+    bins = rng.integers(0, 9, n).astype(np.int8)
+    t = tree.build(pos, h, period)
+    targs = (t.start, t.count, t.first_child, t.n_child, t.lo, t.hi, t.hmax, t.groups)
+    expect, ngb = _brute_ngb_max_bin(pos, h, bins, period)
+    out = np.zeros(n, np.int64)
+    ts.neighbour_max_bin(*targs, pos, h, bins, np.ones(n, bool), period, out)
+    np.testing.assert_array_equal(out, expect)
+    active = rng.random(n) < 0.2
+    wake = np.zeros(n, bool)
+    ts.flag_wakeups(*targs, pos, h, bins, active, period, wake)
+    want = np.zeros(n, bool)
+    for i in np.nonzero(active)[0]:
+        want |= ngb[i] & ~active & (bins < bins[i] - ts.LIMITER_DELTA)
+    np.testing.assert_array_equal(wake, want)
+
+
+# -- the integrator ------------------------------------------------------------------------------
+
+class _Timestep:
+    """Source term imposing dt on the particles selected by `pick(parts, t)`; optional uniform
+    external acceleration g added after the force pass."""
+
+    def __init__(self, pick, dt, g=None):
+        self.pick, self.dt, self.g = pick, dt, g
+
+    def timestep(self, parts, state):
+        out = np.full(parts.n, np.inf)
+        out[self.pick(parts, state.t)] = self.dt
+        return out
+
+    def apply(self, parts, active, dt, state):
+        if self.g is not None:
+            parts.acc[active] += self.g
+
+
+def _uniform(m=8, bulk=(0.0, 0.0, 0.0), kind="bcc"):
+    pos = lattice([0, 0, 0], [1, 1, 1], [m, m, m], kind)
+    n = len(pos)
+    vel = np.tile(np.asarray(bulk, float), (n, 1))
+    p = Particles.gas(pos, vel, np.full(n, 1.0 / n), h=np.full(n, 2.3 / (2 ** (1 / 3) * m)))
+    return p
+
+
+def _integrator(p, sources=(), individual=True, limiter=True, courant=0.1, dt_max=0.0, t_end=1.0):
+    period = np.ones(3)
+    hy = Hydro(HydroParams(dim=3, n_ngb=48.0), period)
+    it = Integrator(p, hy, period, courant=courant, dt_max=dt_max or t_end, dt_min=0.0,
+                    t_begin=0.0, individual=individual, limiter=limiter, sources=sources)
+    it.start(A=np.full(p.n, 0.6))
+    return it
+
+
+def _run(it, t_end):
+    stats = []
+    while it.t < t_end:
+        it.step(t_end)
+        stats.append(dict(it.last))
+    return stats
+
+
+def test_uniform_state_with_mixed_bins_stays_uniform_and_conserves_momentum():
+    bulk = (142.3, -31.4, 7.0)
+    p = _uniform(bulk=bulk)
+    x0 = p.pos.copy()
+    ids0 = p.ids.copy()
+    half = _Timestep(lambda parts, t: parts.ids % 3 == 0, 1.0 / 1024)
+    it = _integrator(p, [half], dt_max=1.0 / 256, t_end=1.0 / 32)
+    rho0 = p.rho.copy()
+    stats = _run(it, 1.0 / 32)
+    assert min(s["n_active"] for s in stats) < p.n     # really mixed bins
+    assert set(np.unique(p.time_bin).tolist()) == {3, 5}     # dt_max = T/8, 1/1024 = T/32
+    order = np.argsort(p.ids)
+    shift = np.asarray(bulk) * it.t
+    moved = (x0[np.argsort(ids0)] + shift) % 1.0
+    d = p.pos[order] - moved
+    d -= np.round(d)
+    assert np.max(np.abs(d)) < 1e-11
+    np.testing.assert_allclose(p.vel, np.tile(bulk, (p.n, 1)), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(p.rho, rho0.mean(), rtol=1e-10)
+    mom = np.sum(p.mass[:, None] * p.vel, axis=0)
+    np.testing.assert_allclose(mom, np.asarray(bulk) * p.mass.sum(), rtol=1e-13)
+
+
+def test_constant_acceleration_is_integrated_exactly_through_wake_ups():
+    """v = v0 + g t for every particle, whatever its bins and wake-ups (leapfrog is exact for
+    a constant acceleration, and so must be the wake-up correction of the opening kick)."""
+    g = np.array([0.3, -0.2, 0.1])
+    p = _uniform()
+    # particle 1 drops to a tiny step at t > 0.004: its neighbours in long steps get woken up
+    src = _Timestep(lambda parts, t: (parts.ids == 1) & (t > 0.004), 1.0 / 4096, g=g)
+    it = _integrator(p, [src], dt_max=1.0 / 128, t_end=1.0 / 32)
+    stats = _run(it, 1.0 / 32)
+    assert sum(s["woken"] for s in stats) > 0
+    # exact but for the pressure forces from the O(g dt^2) position offsets of the woken
+    # particles; a wrong or missing kick correction errs by up to g dt_max / 2 = 1.4e-3
+    err = np.max(np.abs(p.vel - g * it.t))
+    assert err < 1e-2 * np.linalg.norm(g) * (1 / 128) / 2, err
+    # the limiter holds: no neighbour of particle 1 is more than 2 bins above it
+    k = int(np.nonzero(p.ids == 1)[0][0])
+    assert p.time_bin[k] == 7                            # 1/4096 = T / 2^7
+    d = p.pos - p.pos[k]
+    d -= np.round(d)
+    r = np.sqrt((d ** 2).sum(1))
+    ngb = r < np.maximum(p.h, p.h[k])
+    assert ngb.sum() > 40
+    assert p.time_bin[ngb].min() >= 7 - ts.LIMITER_DELTA
+
+
+def _wave(m=64, amp=1e-3):
+    pos = np.zeros((m, 3))
+    pos[:, 0] = (np.arange(m) + 0.5) / m
+    vel = np.zeros((m, 3))
+    vel[:, 0] = amp * np.sin(2 * np.pi * pos[:, 0])
+    return Particles.gas(pos, vel, np.full(m, 1.0 / m), h=np.full(m, 2.5 / m))
+
+
+def _wave_run(individual, sources):
+    p = _wave()
+    period = np.array([1.0, 0.0, 0.0])
+    hy = Hydro(HydroParams(dim=1, n_ngb=5.0), period)
+    it = Integrator(p, hy, period, courant=0.1, dt_max=1 / 64, dt_min=0.0, t_begin=0.0,
+                    individual=individual, limiter=True, sources=sources)
+    it.start(A=np.full(p.n, 0.6))
+    _run(it, 0.5)
+    order = np.argsort(p.ids)
+    return p.vel[order, 0], it
+
+
+def test_mixed_bins_follow_the_global_step_solution_of_a_sound_wave():
+    even = _Timestep(lambda parts, t: parts.ids % 2 == 0, 1 / 2048)
+    v_glob, itg = _wave_run(False, [even])             # everybody in the shortest bin
+    v_mix, itm = _wave_run(True, [even])
+    assert itm.updates < 0.8 * itg.updates                # fewer updates than global steps
+    assert np.max(np.abs(v_mix - v_glob)) < 0.02 * 1e-3, np.max(np.abs(v_mix - v_glob))
+    assert np.max(np.abs(v_glob)) > 0.3e-3                # the wave is still there
+
+
+def test_dt_min_stops_the_run_naming_the_particle():
+    p = _uniform(m=6)
+    src = _Timestep(lambda parts, t: parts.ids == 5, 1e-9)
+    period = np.ones(3)
+    hy = Hydro(HydroParams(dim=3, n_ngb=48.0), period)
+    it = Integrator(p, hy, period, courant=0.1, dt_max=0.01, dt_min=1e-6, t_begin=0.0,
+                    sources=[src])
+    it.start(A=np.full(p.n, 0.6))
+    with pytest.raises(StateError, match=r"dt_min.*ids \[5\]"):
+        it.step(0.1)
