@@ -166,7 +166,7 @@ def sedov_report(rundir, png="profile.png"):
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(7, 4.8))
     out = {}
-    for c, (name, snap) in zip(["tab:blue", "tab:red", "tab:green"], runs.items()):
+    for c, (name, snap) in zip(["tab:blue", "tab:red", "tab:green", "tab:purple"], runs.items()):
         parts, hdr = read_snapshot(snap)
         box = np.asarray(hdr["BoxSizeXYZ"], float)
         rb, rho_b, r = radial_profile(parts, 0.5 * box, box)
@@ -179,7 +179,7 @@ def sedov_report(rundir, png="profile.png"):
               f"{rho_b.max():.3f} (exact {rho0 * (gamma + 1) / (gamma - 1):.3f})")
         ax.plot(r, parts.rho, ".", ms=0.6, alpha=0.15, color=c)
         ax.plot(rb, rho_b, "-", color=c, lw=1.5,
-                label=f"{hdr['SPHScheme']}: R_s {R_sim:.3f} ({100 * err:+.1f} %)")
+                label=f"{name}/ ({hdr['SPHScheme']}): R_s {R_sim:.3f} ({100 * err:+.1f} %)")
         t = hdr["Time"]
     rr = np.linspace(1e-4, 0.5, 1000)
     prof = sedov_profile(rr, t, E, rho0, gamma, dim)
@@ -203,9 +203,8 @@ def noh_metrics(parts, header, rho0=1.0, v0=1.0, gamma=5.0 / 3.0, r_max=0.3):
     """Post-shock density, central density, shock radius and L1 against the Noh solution.
 
     post: mean rho over r_s/4 < r < 3 r_s/4 (exact rho0 ((gamma+1)/(gamma-1))^d); centre: mean
-    rho within r_s/4 (the wall-heating dip); shock: where the density in 100 radial bins first
-    drops below the mean of the exact post-shock and pre-shock values, searching outward from
-    r_s/2; l1: mean |rho - rho_exact| / rho_exact over r < r_max (inside the undisturbed inflow).
+    rho within r_s/4 (the wall-heating dip); shock: the outermost of 100 radial bins whose mean
+    density exceeds the mean of the measured post-shock and the exact pre-shock density; l1: mean |rho - rho_exact| / rho_exact over r < r_max (inside the undisturbed inflow).
     """
     dim = int(header.get("Dimensions", 3))
     t = header["Time"]
@@ -223,16 +222,14 @@ def noh_metrics(parts, header, rho0=1.0, v0=1.0, gamma=5.0 / 3.0, r_max=0.3):
     cnt = np.bincount(idx[ok], minlength=100)
     rho_b = np.bincount(idx[ok], weights=parts.rho[ok], minlength=100) / np.maximum(cnt, 1)
     mids = 0.5 * (edges[1:] + edges[:-1])
-    level = 0.5 * (rho_post + rho_pre)
-    r_shock = np.nan
-    for k in np.nonzero(mids > 0.5 * rs)[0]:
-        if cnt[k] and rho_b[k] < level:
-            r_shock = float(mids[k])
-            break
+    rho_post_sim = float(np.mean(parts.rho[post])) if post.any() else np.nan
+    level = 0.5 * (rho_post_sim + rho_pre)
+    above = np.nonzero((cnt > 0) & (rho_b > level))[0]
+    r_shock = float(mids[above[-1]]) if above.size else np.nan
     inner = r < r_max
     ex = noh_density(r[inner], t, dim, rho0, v0, gamma)
     return {"t": t, "dim": dim, "r_s": rs, "rho_post_exact": rho_post,
-            "rho_post": float(np.mean(parts.rho[post])) if post.any() else np.nan,
+            "rho_post": rho_post_sim,
             "rho_centre": float(np.mean(parts.rho[centre])) if centre.any() else np.nan,
             "r_shock": r_shock,
             "l1": float(np.mean(np.abs(parts.rho[inner] - ex) / ex)),
@@ -265,7 +262,8 @@ def noh_report(rundir, png="profile.png"):
               f"{m['l1']:.3f}")
         ax.plot(m["r"], parts.rho, ".", ms=0.6, alpha=0.15, color=c)
         ax.plot(*m["bins"], "-", color=c, lw=1.5,
-                label=f"{hdr['SPHScheme']}, N = {parts.n}: post-shock {m['rho_post']:.1f}")
+                label=f"{name}/ ({hdr['SPHScheme']}, N = {parts.n}): post-shock "
+                      f"{m['rho_post']:.1f}, shock {m['r_shock']:.3f}")
         t, dim = m["t"], m["dim"]
     rr = np.linspace(1e-3, 0.5, 2000)
     ax.plot(rr, noh_density(rr, t, dim, rho0, v0, gamma), "k-", lw=1.2, label="exact")

@@ -21,7 +21,10 @@ The tree is rebuilt (Morton re-sort) once the particles made active since the la
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit, prange
 
 from . import timestep as ts
 from . import tree as treemod
@@ -30,6 +33,23 @@ from .hydro import Hydro
 
 class StateError(RuntimeError):
     """Non-finite or non-physical particle state; the run stops with a diagnostic snapshot."""
+
+
+@njit(cache=True, parallel=True)
+def drift_predict(pos, vel, vel_full, acc, A, A_full, dAdt, h, div_v, gas, ti_begin, time_bin,
+                  t_next, t_a, T, ticks, ddt, dim):
+    """x += v_full ddt;  v = v_full + a tau, A = max(A_full + dA/dt tau, A_full/2) with
+    tau = t_next - (t_0 + dt/2) the time since the middle of the particle's step;
+    H *= exp(div v ddt / d) (gas)."""
+    for i in prange(pos.shape[0]):
+        t_mid = t_a + T * (ti_begin[i] / ticks) + 0.5 * T / float(np.int64(1) << time_bin[i])
+        tau = t_next - t_mid
+        for k in range(3):
+            pos[i, k] += vel_full[i, k] * ddt
+            vel[i, k] = vel_full[i, k] + acc[i, k] * tau
+        if gas[i]:
+            A[i] = max(A_full[i] + dAdt[i] * tau, 0.5 * A_full[i])
+            h[i] *= math.exp(min(max(div_v[i] * ddt / dim, -0.7), 0.7))
 
 
 class Integrator:
@@ -136,7 +156,7 @@ class Integrator:
         p = self.parts
         mb = np.zeros(p.n, np.int64)
         for _ in range(64):
-            ts.neighbour_max_bin(*self.hydro._tree_args(self.tree), p.pos, p.h, p.time_bin,
+            ts.neighbour_max_bin(*treemod.walk_args(self.tree), p.pos, p.h, p.time_bin,
                                  sel, self.period, mb)
             need = sel & (p.time_bin < mb - ts.LIMITER_DELTA)
             if not np.any(need):
@@ -158,14 +178,15 @@ class Integrator:
         """Cut the steps of inactive particles > LIMITER_DELTA bins above an active neighbour."""
         p = self.parts
         tl = self.timeline
-        targs = self.hydro._tree_args(self.tree)
         wake = np.zeros(p.n, np.bool_)
-        ts.flag_wakeups(*targs, p.pos, p.h, p.time_bin, active, self.period, wake)
+        ts.flag_wakeups(*treemod.walk_args(self.tree, active), p.pos, p.h, p.time_bin, active,
+                        self.period, wake)
         wake &= self.gas & ~active
         if not np.any(wake):
             return wake
         mb = np.zeros(p.n, np.int64)
-        ts.neighbour_max_bin(*targs, p.pos, p.h, p.time_bin, wake, self.period, mb)
+        ts.neighbour_max_bin(*treemod.walk_args(self.tree, wake), p.pos, p.h, p.time_bin, wake,
+                             self.period, mb)
         old_bin = p.time_bin[wake].astype(np.int64)
         b = ts.align_to(np.maximum(mb[wake] - ts.LIMITER_DELTA, old_bin + 1), self.ti)
         # replace the opening kick a dt_old/2 by the kick from t_0 to now
@@ -203,12 +224,9 @@ class Integrator:
         p = self.parts
         tl = self.timeline
         ddt = t_next - self.t
-        p.pos += p.vel_full * ddt
-        tau = t_next - (tl.time(p.ti_begin) + 0.5 * tl.dt(p.time_bin))
-        p.vel[:] = p.vel_full + p.acc * tau[:, None]
-        gas = self.gas
-        p.A[gas] = np.maximum(p.A_full[gas] + p.dAdt[gas] * tau[gas], 0.5 * p.A_full[gas])
-        p.h[gas] *= np.exp(np.clip(p.div_v[gas] * ddt / self.hydro.p.dim, -0.7, 0.7))
+        drift_predict(p.pos, p.vel, p.vel_full, p.acc, p.A, p.A_full, p.dAdt, p.h, p.div_v,
+                      self.gas, p.ti_begin, p.time_bin, t_next, tl.t_begin, tl.T, float(ts.TICKS),
+                      ddt, float(self.hydro.p.dim))
         self.hydro.predict(p, inactive, ddt)
 
     # -- one step ------------------------------------------------------------------------------
@@ -242,9 +260,9 @@ class Integrator:
             src.apply(p, active, step_dt, self)
         self._close_kick(active)
         n_woken = 0
+        kicked = active
         if ti_next < ts.TICKS:
             self._new_bins(active)
-            kicked = active
             if self.individual and self.limiter:
                 woken = self._wake(active)
                 n_woken = int(woken.sum())
@@ -253,7 +271,7 @@ class Integrator:
         self.step_count += 1
         self.updates += n_active
         self.last = {"n_active": n_active, "bins": bins_active, "woken": n_woken}
-        self.check_state()
+        self.check_state(kicked)
         return dt
 
     def _update_tree(self, n_active, n_gas):
@@ -279,22 +297,26 @@ class Integrator:
         self.tree = treemod.build(p.pos, p.h, self.period)
 
     # -- diagnostics ---------------------------------------------------------------------------
-    def check_state(self):
+    def check_state(self, sel=None):
+        """Stop on non-finite or non-positive state of the `sel` particles (default: all); the
+        others were only predicted from checked values."""
         p = self.parts
-        gas = p.ptype == 0
+        sel = np.ones(p.n, np.bool_) if sel is None else sel
+        ids = p.ids[sel]
         for name in ("pos", "vel", "vel_full", "A", "A_full", "rho_bar", "acc", "dAdt"):
-            arr = getattr(p, name)
+            arr = getattr(p, name)[sel]
             if not np.all(np.isfinite(arr)):
                 bad = ~np.isfinite(arr) if arr.ndim == 1 else ~np.all(np.isfinite(arr), axis=1)
                 raise StateError(f"non-finite {name} for {int(bad.sum())} particle(s) "
-                                 f"(ids {p.ids[bad][:5].tolist()}) at t = {self.t:.6g}")
+                                 f"(ids {ids[bad][:5].tolist()}) at t = {self.t:.6g}")
+        gas = p.ptype[sel] == 0
         for name in ("A", "rho_bar"):
-            arr = getattr(p, name)[gas]
+            arr = getattr(p, name)[sel][gas]
             if np.any(arr <= 0):
                 bad = arr <= 0
                 raise StateError(f"non-positive {name} = {float(arr.min()):.3e} for "
                                  f"{int(bad.sum())} particle(s) (ids "
-                                 f"{p.ids[gas][bad][:5].tolist()}) at t = {self.t:.6g}")
+                                 f"{ids[gas][bad][:5].tolist()}) at t = {self.t:.6g}")
 
     def energies(self):
         """Kinetic and thermal energy and momentum at the current time (predicted where inactive)."""

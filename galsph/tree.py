@@ -218,6 +218,20 @@ def refit_hmax(tree: Tree, h: np.ndarray) -> None:
     _refit_hmax(tree.start, tree.count, tree.first_child, tree.n_child, h, tree.hmax)
 
 
+def walk_args(tree: Tree, select: np.ndarray | None = None) -> tuple:
+    """Arguments of the numba neighbour passes: node arrays and the groups to visit.
+
+    With `select`, only the groups holding a selected particle are visited, listed contiguously
+    so that the parallel loop shares them evenly between threads (a few active groups in one
+    corner of the Morton order would otherwise all fall to one thread)."""
+    groups = tree.groups
+    if select is not None and not np.all(select):
+        counts = np.add.reduceat(select.astype(np.int64), tree.start[groups])
+        groups = groups[counts > 0]
+    return (tree.start, tree.count, tree.first_child, tree.n_child, tree.lo, tree.hi,
+            tree.hmax, groups)
+
+
 def refit(tree: Tree, pos: np.ndarray, h: np.ndarray) -> None:
     """Update node boxes and hmax after the particles moved, keeping the node ranges.
 

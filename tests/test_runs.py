@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from galsph.analysis import radial_profile, riemann_l1
+from galsph.analysis import noh_metrics, radial_profile, riemann_l1
 from galsph.exact import shock_radius
 from galsph.io.snapshot import read_snapshot
 
@@ -130,3 +130,30 @@ def test_ics_and_info_commands(tmp_path):
     res = subprocess.run([sys.executable, "-m", "galsph", "info", str(run / "nope.hdf5")],
                          capture_output=True, text=True, timeout=300)
     assert res.returncode == 2 and "no such file" in res.stderr
+
+
+def test_noh_2d_post_shock_density_and_shock_position(tmp_path):
+    run = tmp_path / "noh2d"
+    run.mkdir()
+    (run / "config.toml").write_text(
+        "[simulation]\ndimensions = 2\nbox_size = [2.0, 2.0]\nperiodic = false\nt_end = 0.6\n"
+        '[ics]\nproblem = "noh"\nresolution = 40\nradius = 1.0\nlattice = "cubic"\n'
+        "[hydro]\nn_ngb = 20\n[output]\ntimes = []\n")
+    _run(run)
+    parts, hdr = read_snapshot(run / "output" / "snapshot_001.hdf5")
+    m = noh_metrics(parts, hdr)
+    assert abs(m["rho_post"] / 16.0 - 1) < 0.2, m["rho_post"]
+    assert abs(m["r_shock"] / 0.2 - 1) < 0.15, m["r_shock"]
+    e = _energy(run / "output")
+    assert abs(e["total"][-1] / e["total"][0] - 1) < 2e-3
+
+
+def test_dt_min_stops_the_run_with_a_diagnostic_snapshot(tmp_path):
+    run = _copy("sod_1d", tmp_path)
+    args = [sys.executable, "-m", "galsph", "run", str(run), "--quiet", "--set", "time.dt_min=0.01"]
+    res = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 1
+    assert "below [time] dt_min = 0.01" in res.stderr and "ids [" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    parts, hdr = read_snapshot(run / "output" / "diagnostic.hdf5")
+    assert parts.n == 450

@@ -202,3 +202,17 @@ def test_dt_min_stops_the_run_naming_the_particle():
     it.start(A=np.full(p.n, 0.6))
     with pytest.raises(StateError, match=r"dt_min.*ids \[5\]"):
         it.step(0.1)
+
+
+def test_entropy_floor_from_min_u():
+    p = _uniform(m=6)
+    period = np.ones(3)
+    hy = Hydro(HydroParams(dim=3, n_ngb=48.0), period)
+    u_min = 2.0                                          # the gas starts at u = 0.9
+    it = Integrator(p, hy, period, courant=0.1, dt_max=0.01, dt_min=0.0, t_begin=0.0,
+                    u_min=u_min)
+    it.start(A=np.full(p.n, 0.6))
+    it.step(0.01)
+    u = p.A * p.rho_bar ** (2 / 3) / (2 / 3)
+    assert np.all(u >= u_min * (1 - 1e-12))
+    np.testing.assert_allclose(u, u_min, rtol=1e-6)

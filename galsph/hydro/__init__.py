@@ -3,8 +3,7 @@
 Each scheme module exports the names in `SCHEME_API`: NAME, weights(mass, A, gamma) -> x,
 finish_density(...) (P, rho_bar, c, F from the density sums), entropy_from_u(u, rho_bar, gamma),
 coupling_weights(x, y, gamma) -> Z, entropy_rate(du, A, rho_bar, y, S, gamma) -> dA/dt and
-smoothed_sum(rho_bar, A, gamma) -> y (the sum y = sum_j x_j W_ij in terms of rho_bar and A, for
-predicting inactive particles).
+predict(...) (drift rho, rho_bar, y, P, c of particles that get no density pass).
 `Hydro` runs the passes in order on a `Particles` store and a `tree.Tree`.
 """
 from __future__ import annotations
@@ -14,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import kernels
+from ..tree import walk_args
 from . import psph, sph
 from .density import HIT_H_MAX, DensitySums, solve_h_and_sums
 from .force import force_pass
@@ -21,7 +21,7 @@ from .viscosity import balsara, cullen_dehnen_update
 
 SCHEMES = {psph.NAME: psph, sph.NAME: sph}
 SCHEME_API = ("NAME", "weights", "finish_density", "entropy_from_u", "coupling_weights",
-              "entropy_rate", "smoothed_sum")
+              "entropy_rate", "predict")
 
 # default N_ngb per kernel and dimension (support-radius convention)
 DEFAULT_NGB = {
@@ -95,11 +95,6 @@ class Hydro:
         for k in ("F", "shear2", "ddiv_dt", "R", "alpha_eff", "du_visc", "max_ngb_bin", "S", "x_density"):
             setattr(self, k, np.ascontiguousarray(getattr(self, k)[order]))
 
-    @staticmethod
-    def _tree_args(tree):
-        return (tree.start, tree.count, tree.first_child, tree.n_child, tree.lo, tree.hi,
-                tree.hmax, tree.groups)
-
     # -- passes ------------------------------------------------------------------------------
     def density(self, parts, tree, active, dt=0.0, iterate_h=True):
         """Smoothing lengths, density sums, P, rho_bar, c, F, gradients and the viscosity switch.
@@ -113,7 +108,7 @@ class Hydro:
         s = self.sums
         x = self.scheme.weights(parts.mass, parts.A, p.gamma)
         tol = p.h_tolerance if iterate_h else np.inf
-        solve_h_and_sums(*self._tree_args(tree), parts.pos, parts.vel, parts.acc, parts.mass, x,
+        solve_h_and_sums(*walk_args(tree, active), parts.pos, parts.vel, parts.acc, parts.mass, x,
                          parts.h, active, self.period, p.dim, self.kid, self.sigma, self.kappa,
                          p.n_ngb, tol, p.h_min, self.h_max, p.h_max_iterations,
                          s.n, s.dn_dH, s.rho, s.y, s.dy_dH, s.grad, s.status,
@@ -136,7 +131,7 @@ class Hydro:
                                    p.dim, active, parts.P_bar, parts.rho_bar, parts.c, self.F)
         if user_cap:
             self.F[capped] = 0.0
-        self.x_density[active] = x[active]
+        self.x_density = x                # the weights of this pass, reused by force()
         parts.div_v[active] = s.grad[active, 0]
         parts.curl_v[active] = s.grad[active, 1]
         self.shear2[active] = s.grad[active, 2]
@@ -155,10 +150,10 @@ class Hydro:
         """Hydro accelerations and dA/dt for active particles (after `density`)."""
         p = self.p
         s = self.sums
-        x = self.scheme.weights(parts.mass, parts.A, p.gamma)
+        x = self.x_density
         Z = self.scheme.coupling_weights(x, s.y, p.gamma)
         Q = x * parts.P_bar / s.y ** 2
-        force_pass(*self._tree_args(tree), parts.pos, parts.vel, parts.mass, parts.h, x, Q,
+        force_pass(*walk_args(tree, active), parts.pos, parts.vel, parts.mass, parts.h, x, Q,
                    self.F, parts.rho, parts.c, self.alpha_eff, parts.div_v,
                    parts.time_bin, Z, active, self.period, p.dim, self.kid, self.sigma,
                    parts.acc, self.du_visc, parts.v_sig, self.R, self.max_ngb_bin, self.S)
@@ -167,23 +162,12 @@ class Hydro:
                                                  s.y[a], self.S[a], p.gamma)
 
     def predict(self, parts, mask, dt):
-        """Drift the density-pass state of the `mask` particles by dt (they get no density pass):
-
-            rho, rho_bar <- rho, rho_bar exp(-div v dt),  y = y(rho_bar, A),  P = A rho_bar^gamma,
-            c = sqrt(gamma P / rho_bar),
-        with A their entropy at the new time (predicted by the integrator beforehand)."""
-        if self.sums is None or not np.any(mask):
+        """Drift the density-pass state (rho, rho_bar, y, P, c) of the `mask` particles by dt, at
+        their entropy of the new time (predicted by the integrator beforehand)."""
+        if self.sums is None:
             return
-        g = self.p.gamma
-        f = np.exp(np.clip(-parts.div_v[mask] * dt, -2.0, 2.0))
-        parts.rho[mask] *= f
-        rho_bar = parts.rho_bar[mask] * f
-        A = parts.A[mask]
-        parts.rho_bar[mask] = rho_bar
-        parts.P_bar[mask] = A * rho_bar ** g
-        parts.c[mask] = np.sqrt(g * A * rho_bar ** (g - 1.0))
-        self.sums.y[mask] = self.scheme.smoothed_sum(rho_bar, A, g)
-        self.x_density[mask] = self.scheme.weights(parts.mass[mask], A, g)
+        self.scheme.predict(mask, parts.div_v, dt, parts.A, self.p.gamma, parts.rho,
+                            parts.rho_bar, self.sums.y, parts.P_bar, parts.c)
 
     def entropy_floor(self, parts, mask, u_min):
         """The entropy of u = u_min at the mask particles' rho_bar: (gamma - 1) u_min / rho_bar^(gamma - 1)."""

@@ -59,6 +59,16 @@ def entropy_from_u(u, rho_bar, gamma):
     return (gamma - 1.0) * u / rho_bar ** (gamma - 1.0)
 
 
-def smoothed_sum(rho_bar, A, gamma):
-    """y = rho_bar A^(1/gamma)."""
-    return rho_bar * A ** (1.0 / gamma)
+@njit(cache=True, parallel=True)
+def predict(mask, div_v, dt, A, gamma, rho, rho_bar, y, P, c):
+    """Drift the density state of particles without a density pass at the new (predicted) A:
+    rho, rho_bar *= exp(-div v dt),  y = rho_bar A^(1/gamma),  P_bar = y^gamma,  c."""
+    for i in prange(rho.shape[0]):
+        if not mask[i]:
+            continue
+        f = math.exp(min(max(-div_v[i] * dt, -2.0), 2.0))
+        rho[i] *= f
+        rho_bar[i] *= f
+        y[i] = rho_bar[i] * A[i] ** (1.0 / gamma)
+        P[i] = y[i] ** gamma
+        c[i] = math.sqrt(gamma * P[i] / rho_bar[i])

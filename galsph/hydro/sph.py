@@ -50,6 +50,15 @@ def entropy_from_u(u, rho_bar, gamma):
     return (gamma - 1.0) * u / rho_bar ** (gamma - 1.0)
 
 
-def smoothed_sum(rho_bar, A, gamma):
-    """y = rho (the weights are the masses)."""
-    return rho_bar.copy()
+@njit(cache=True, parallel=True)
+def predict(mask, div_v, dt, A, gamma, rho, rho_bar, y, P, c):
+    """Drift the density state of particles without a density pass at the new (predicted) A:
+    rho *= exp(-div v dt),  rho_bar = y = rho,  P = A rho^gamma,  c."""
+    for i in prange(rho.shape[0]):
+        if not mask[i]:
+            continue
+        rho[i] *= math.exp(min(max(-div_v[i] * dt, -2.0), 2.0))
+        rho_bar[i] = rho[i]
+        y[i] = rho[i]
+        P[i] = A[i] * rho[i] ** gamma
+        c[i] = math.sqrt(gamma * P[i] / rho[i])
