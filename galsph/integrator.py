@@ -152,16 +152,22 @@ class Integrator:
         self._open_kick(gas)
 
     def _limit_all(self, sel):
-        """Raise bins until no particle is more than LIMITER_DELTA bins above a neighbour."""
+        """Raise bins until no particle is more than LIMITER_DELTA bins above a neighbour: one
+        gather over all, then only the neighbours of the particles just raised."""
         p = self.parts
         mb = np.zeros(p.n, np.int64)
+        todo = sel
         for _ in range(64):
-            ts.neighbour_max_bin(*treemod.walk_args(self.tree), p.pos, p.h, p.time_bin,
-                                 sel, self.period, mb)
-            need = sel & (p.time_bin < mb - ts.LIMITER_DELTA)
-            if not np.any(need):
+            ts.neighbour_max_bin(*treemod.walk_args(self.tree, todo), p.pos, p.h, p.time_bin,
+                                 todo, self.period, mb)
+            raised = todo & (p.time_bin < mb - ts.LIMITER_DELTA)
+            if not np.any(raised):
                 return
-            p.time_bin[need] = mb[need] - ts.LIMITER_DELTA
+            p.time_bin[raised] = mb[raised] - ts.LIMITER_DELTA
+            todo = np.zeros(p.n, np.bool_)        # neighbours now too far below a raised one
+            ts.flag_wakeups(*treemod.walk_args(self.tree, raised), p.pos, p.h, p.time_bin,
+                            raised, self.period, todo)
+            todo &= sel
 
     def _new_bins(self, active):
         p = self.parts
@@ -258,15 +264,16 @@ class Integrator:
         self.hydro.force(p, self.tree, active)
         for src in self.sources:
             src.apply(p, active, step_dt, self)
-        self._close_kick(active)
+        ia = np.flatnonzero(active)             # index arrays: cheap when few are active
+        self._close_kick(ia)
         n_woken = 0
-        kicked = active
+        kicked = ia
         if ti_next < ts.TICKS:
-            self._new_bins(active)
+            self._new_bins(ia)
             if self.individual and self.limiter:
                 woken = self._wake(active)
                 n_woken = int(woken.sum())
-                kicked = active | woken
+                kicked = np.flatnonzero(active | woken)
             self._open_kick(kicked)
         self.step_count += 1
         self.updates += n_active

@@ -232,13 +232,47 @@ def walk_args(tree: Tree, select: np.ndarray | None = None) -> tuple:
             tree.hmax, groups)
 
 
+@njit(cache=True, parallel=True)
+def _leaf_bounds(leaves, start, count, pos, h, lo, hi, hmax):
+    for li in prange(leaves.shape[0]):
+        k = leaves[li]
+        for d in range(3):
+            lo[k, d] = np.inf
+            hi[k, d] = -np.inf
+        hm = 0.0
+        for i in range(start[k], start[k] + count[k]):
+            for d in range(3):
+                lo[k, d] = min(lo[k, d], pos[i, d])
+                hi[k, d] = max(hi[k, d], pos[i, d])
+            hm = max(hm, h[i])
+        hmax[k] = hm
+
+
+@njit(cache=True)
+def _internal_bounds(first, nchild, lo, hi, hmax):
+    for k in range(first.shape[0] - 1, -1, -1):
+        c0 = first[k]
+        if c0 < 0:
+            continue
+        for d in range(3):
+            lo[k, d] = lo[c0, d]
+            hi[k, d] = hi[c0, d]
+        hm = hmax[c0]
+        for c in range(c0 + 1, c0 + nchild[k]):
+            for d in range(3):
+                lo[k, d] = min(lo[k, d], lo[c, d])
+                hi[k, d] = max(hi[k, d], hi[c, d])
+            hm = max(hm, hmax[c])
+        hmax[k] = hm
+
+
 def refit(tree: Tree, pos: np.ndarray, h: np.ndarray) -> None:
     """Update node boxes and hmax after the particles moved, keeping the node ranges.
 
     The tree stays valid (every box holds its particles) but loosens as the Morton order ages;
     the integrator rebuilds it once enough particles have been active since the last build."""
-    _node_bounds(tree.start, tree.count, tree.first_child, tree.n_child, pos, h, tree.lo,
-                 tree.hi, tree.hmax)
+    _leaf_bounds(tree.leaves, tree.start, tree.count, pos, h, tree.lo, tree.hi, tree.hmax)
+    _internal_bounds(tree.first_child, tree.n_child, tree.lo, tree.hi, tree.hmax)
 
 
 @njit(cache=True, inline="always")

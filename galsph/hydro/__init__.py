@@ -126,24 +126,25 @@ class Hydro:
             why = (f"{hit} reached the maximum support radius {self.h_max:g}" if hit else
                    f"no convergence in {p.h_max_iterations} iterations")
             raise HydroError(f"smoothing length failed for {nbad} particle(s) (ids {ids}...): {why}")
-        parts.rho[active] = s.rho[active]
+        ia = np.flatnonzero(active)       # index arrays: cheap when few particles are active
+        parts.rho[ia] = s.rho[ia]
         self.scheme.finish_density(s.y, s.dy_dH, s.n, s.dn_dH, s.rho, parts.A, parts.h, p.gamma,
                                    p.dim, active, parts.P_bar, parts.rho_bar, parts.c, self.F)
         if user_cap:
             self.F[capped] = 0.0
         self.x_density = x                # the weights of this pass, reused by force()
-        parts.div_v[active] = s.grad[active, 0]
-        parts.curl_v[active] = s.grad[active, 1]
-        self.shear2[active] = s.grad[active, 2]
-        self.ddiv_dt[active] = s.grad[active, 3]
-        parts.dhdt[active] = parts.h[active] / p.dim * parts.div_v[active]
+        parts.div_v[ia] = s.grad[ia, 0]
+        parts.curl_v[ia] = s.grad[ia, 1]
+        self.shear2[ia] = s.grad[ia, 2]
+        self.ddiv_dt[ia] = s.grad[ia, 3]
+        parts.dhdt[ia] = parts.h[ia] / p.dim * parts.div_v[ia]
         if p.viscosity == "cullen-dehnen":
             cullen_dehnen_update(parts.alpha, parts.div_v, self.ddiv_dt, self.shear2, self.R,
                                  parts.v_sig, parts.h, dt, active, p.alpha_min, p.alpha_max,
                                  p.viscosity_decay)
-            self.alpha_eff[active] = parts.alpha[active]
+            self.alpha_eff[ia] = parts.alpha[ia]
         else:
-            parts.alpha[active] = p.alpha
+            parts.alpha[ia] = p.alpha
             balsara(parts.div_v, parts.curl_v, parts.c, parts.h, p.alpha, active, self.alpha_eff)
 
     def force(self, parts, tree, active):
@@ -157,7 +158,7 @@ class Hydro:
                    self.F, parts.rho, parts.c, self.alpha_eff, parts.div_v,
                    parts.time_bin, Z, active, self.period, p.dim, self.kid, self.sigma,
                    parts.acc, self.du_visc, parts.v_sig, self.R, self.max_ngb_bin, self.S)
-        a = active
+        a = np.flatnonzero(active)
         parts.dAdt[a] = self.scheme.entropy_rate(self.du_visc[a], parts.A[a], parts.rho_bar[a],
                                                  s.y[a], self.S[a], p.gamma)
 

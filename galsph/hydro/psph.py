@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from .density import grad_h_factor
@@ -25,9 +26,13 @@ from .density import grad_h_factor
 NAME = "pressure-entropy"
 
 
+@njit(cache=True, parallel=True)
 def weights(mass, A, gamma):
     """x_j = m_j A_j^(1/gamma)."""
-    return mass * A ** (1.0 / gamma)
+    x = np.empty_like(mass)
+    for j in prange(mass.shape[0]):
+        x[j] = mass[j] * A[j] ** (1.0 / gamma)
+    return x
 
 
 @njit(cache=True, parallel=True)
@@ -43,9 +48,13 @@ def finish_density(y, dy_dH, n, dn_dH, rho, A, h, gamma, dim, active, P, rho_bar
         F[i] = grad_h_factor(h[i], n[i], dn_dH[i], dy_dH[i], dim)
 
 
+@njit(cache=True, parallel=True)
 def coupling_weights(x, y, gamma):
     """Z_i = x_i y_i^(gamma-2), summed by the force pass into S_k = sum_i Z_i W_ik(H_i)."""
-    return x * y ** (gamma - 2.0)
+    Z = np.empty_like(x)
+    for i in prange(x.shape[0]):
+        Z[i] = x[i] * y[i] ** (gamma - 2.0)
+    return Z
 
 
 def entropy_rate(du, A, rho_bar, y, S, gamma):
