@@ -166,7 +166,7 @@ class Integrator:
             p.time_bin[raised] = mb[raised] - ts.LIMITER_DELTA
             todo = np.zeros(p.n, np.bool_)        # neighbours now too far below a raised one
             ts.flag_wakeups(*treemod.walk_args(self.tree, raised), p.pos, p.h, p.time_bin,
-                            raised, self.period, todo)
+                            raised, self.period, todo, raised)
             todo &= sel
 
     def _new_bins(self, active):
@@ -185,8 +185,13 @@ class Integrator:
         p = self.parts
         tl = self.timeline
         wake = np.zeros(p.n, np.bool_)
-        ts.flag_wakeups(*treemod.walk_args(self.tree, active), p.pos, p.h, p.time_bin, active,
-                        self.period, wake)
+        # only active particles with an inactive neighbour too far above them need the walk
+        # (the force pass found each one's smallest inactive-neighbour bin)
+        sources = active & (p.time_bin - ts.LIMITER_DELTA > self.hydro.min_inactive_bin)
+        if not np.any(sources):
+            return wake
+        ts.flag_wakeups(*treemod.walk_args(self.tree, sources), p.pos, p.h, p.time_bin,
+                        active, self.period, wake, sources)
         wake &= self.gas & ~active
         if not np.any(wake):
             return wake

@@ -120,8 +120,9 @@ def neighbour_max_bin(tstart, tcount, first, nchild, tlo, thi, thmax, groups, po
 
 @njit(cache=True, parallel=True)
 def flag_wakeups(tstart, tcount, first, nchild, tlo, thi, thmax, groups, pos, h, bins, active,
-                 period, wake):
-    """wake_j = True for inactive j with bins_j < bins_i - LIMITER_DELTA next to an active i.
+                 period, wake, sources):
+    """wake_j = True for inactive j with bins_j < bins_i - LIMITER_DELTA next to a source i
+    (sources: active particles, or the subset that can have such neighbours).
 
     Every writer stores True, so the result does not depend on thread order."""
     for gi in prange(groups.shape[0]):
@@ -130,7 +131,7 @@ def flag_wakeups(tstart, tcount, first, nchild, tlo, thi, thmax, groups, pos, h,
         e = s + tcount[g]
         radius = 0.0
         for i in range(s, e):
-            if active[i]:
+            if sources[i]:
                 radius = max(radius, h[i])
         if radius == 0.0:
             continue
@@ -139,7 +140,7 @@ def flag_wakeups(tstart, tcount, first, nchild, tlo, thi, thmax, groups, pos, h,
         cj, cx, nc, exact = collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax,
                                                g, radius, True, period, pos, h, cj, cx)
         for i in range(s, e):
-            if not active[i]:
+            if not sources[i]:
                 continue
             Hi2 = h[i] * h[i]
             limit = bins[i] - LIMITER_DELTA

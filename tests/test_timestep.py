@@ -64,10 +64,12 @@ def test_limiter_neighbour_loops_equal_brute_force(periodic):
     np.testing.assert_array_equal(out, expect)
     active = rng.random(n) < 0.2
     wake = np.zeros(n, bool)
-    ts.flag_wakeups(*targs, pos, h, bins, active, period, wake)
+    sources = active & (rng.random(n) < 0.5)
+    ts.flag_wakeups(*targs, pos, h, bins, active, period, wake, sources)
     want = np.zeros(n, bool)
-    for i in np.nonzero(active)[0]:
+    for i in np.nonzero(sources)[0]:
         want |= ngb[i] & ~active & (bins < bins[i] - ts.LIMITER_DELTA)
+    assert want.sum() > 10
     np.testing.assert_array_equal(wake, want)
 
 

@@ -84,6 +84,7 @@ class Hydro:
             self.alpha_eff = np.zeros(n)
             self.du_visc = np.zeros(n)
             self.max_ngb_bin = np.zeros(n, np.int8)
+            self.min_inactive_bin = np.zeros(n, np.int8)
             self.S = np.zeros(n)
             self.x_density = np.zeros(n)
 
@@ -92,7 +93,7 @@ class Hydro:
         if self.sums is None:
             return
         self.sums.reorder(order)
-        for k in ("F", "shear2", "ddiv_dt", "R", "alpha_eff", "du_visc", "max_ngb_bin", "S", "x_density"):
+        for k in ("F", "shear2", "ddiv_dt", "R", "alpha_eff", "du_visc", "max_ngb_bin", "min_inactive_bin", "S", "x_density"):
             setattr(self, k, np.ascontiguousarray(getattr(self, k)[order]))
 
     # -- passes ------------------------------------------------------------------------------
@@ -157,7 +158,8 @@ class Hydro:
         force_pass(*walk_args(tree, active), parts.pos, parts.vel, parts.mass, parts.h, x, Q,
                    self.F, parts.rho, parts.c, self.alpha_eff, parts.div_v,
                    parts.time_bin, Z, active, self.period, p.dim, self.kid, self.sigma,
-                   parts.acc, self.du_visc, parts.v_sig, self.R, self.max_ngb_bin, self.S)
+                   parts.acc, self.du_visc, parts.v_sig, self.R, self.max_ngb_bin,
+                   self.min_inactive_bin, self.S)
         a = np.flatnonzero(active)
         parts.dAdt[a] = self.scheme.entropy_rate(self.du_visc[a], parts.A[a], parts.rho_bar[a],
                                                  s.y[a], self.S[a], p.gamma)

@@ -12,7 +12,8 @@ v_sig,ij = c_i + c_j - 3 w_ij, rho_ij = (rho_i + rho_j)/2 (mass densities), dWba
 and the viscous heating du_i/dt = 1/2 sum_j m_j Pi_ij w_ij dWbar_ij/dr.  Q_i = x_i P_i / y_i^2 is
 precomputed per particle.  The pass also returns
 v_sig,i = max_j v_sig,ij, the CD10 ratio R_i = sum_j sign(div v_j) m_j W_ij(H_i) / rho_i, the
-largest time bin (shortest step) among the neighbours r_ij < max(H_i, H_j) for the limiter, and
+largest time bin (shortest step) among the neighbours r_ij < max(H_i, H_j) and the smallest among
+the inactive ones (for the limiter and its wake-ups), and
 S_i = sum_j Z_j W_ij(H_j) (self included), which the pressure-entropy scheme needs for its
 energy-conserving entropy equation (see psph.py).
 """
@@ -36,8 +37,8 @@ def _sign(v):
 def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                pos, vel, mass, h, x, Q, F, rho, c, alpha, div_v, time_bin, Z, active, period,
                dim, kernel, sigma,
-               acc, du_visc, v_sig, R, max_ngb_bin, S):
-    """Hydro accelerations, viscous heating rate, v_sig, R, S and max neighbour bin (active particles)."""
+               acc, du_visc, v_sig, R, max_ngb_bin, min_inactive_bin, S):
+    """Hydro accelerations, viscous heating, v_sig, R, S and neighbour bins (active particles)."""
     dnorm = np.empty(h.shape[0])            # sigma / H_j^(d+1), for dW(H_j)/dr
     hinv = np.empty(h.shape[0])
     for j in prange(h.shape[0]):
@@ -78,6 +79,7 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
             rsum = 0.0
             ssum = 0.0
             bmax = -1
+            bmin_inactive = 127
             minv = 1.0 / mass[i]
             hinv_i = 1.0 / Hi
             norm_i = sigma * hinv_i ** dim
@@ -109,6 +111,8 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                 if r2 == 0.0:
                     continue                    # coincident particles exert no force
                 bmax = max(bmax, time_bin[j])
+                if not active[j]:
+                    bmin_inactive = min(bmin_inactive, time_bin[j])
                 rr = math.sqrt(r2)
                 rinv = 1.0 / rr
                 dWi = 0.0
@@ -146,4 +150,5 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
             v_sig[i] = vs_max
             R[i] = rsum / rho[i]
             max_ngb_bin[i] = bmax
+            min_inactive_bin[i] = bmin_inactive
             S[i] = ssum
