@@ -1,0 +1,316 @@
+"""Self-gravity on the Morton octree of `galsph.tree` (the neighbour-search tree, not a second one).
+
+Softened pair interaction (cubic-spline softening of GADGET-2, support h = max(h_i, h_j), exactly
+Newtonian for r >= h):
+
+    a_i = -G sum_j m_j g(r_ij, h) (x_i - x_j),     phi_i = G sum_j m_j p(r_ij, h)     (j != i)
+
+with g = p'(r)/r; p is the potential of a unit mass spread as the cubic-spline kernel W(r, h)
+(`kernels.CUBIC`, support radius h), so g(r) r^3 = M(<r)/m.
+
+Nodes carry mass M, centre of mass c, the traceless quadrupole Q_ab = sum m (3 d_a d_b - d^2
+delta_ab) about c, their size l (largest side of the particles' bounding box) and the largest
+softening inside.  A node accepted for a walk group acts on each particle of it at r = x - c as
+
+    phi = -G [M/r + (r.Q.r)/(2 r^5)],   a = -G M r/r^3 + G [Q r/r^5 - 5 (r.Q.r) r/(2 r^7)].
+
+Acceptance (per group of <= 48 particles, d = distance from c to the group's bounding box; the
+node's box must also lie farther than every softening length from the group's box):
+    "bh":        l < theta d                                     (Barnes & Hut 1986)
+    "relative":  G M l^2 / d^4 <= alpha |a_old|_min over the group  (GADGET-2 relative criterion)
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from . import tree as treemod
+
+OPENINGS = ("bh", "relative")
+
+
+@njit(cache=True, inline="always")
+def softened(r, h):
+    """(g, p): a = -G m g r_vec, phi = G m p for the cubic-spline softening of support h."""
+    if r >= h:
+        rinv = 1.0 / r
+        return rinv * rinv * rinv, -rinv
+    hinv = 1.0 / h
+    u = r * hinv
+    h3 = hinv * hinv * hinv
+    if u < 0.5:
+        g = h3 * (32.0 / 3.0 + u * u * (32.0 * u - 38.4))
+        p = hinv * (-2.8 + u * u * (16.0 / 3.0 + u * u * (6.4 * u - 9.6)))
+    else:
+        g = h3 * (64.0 / 3.0 - 48.0 * u + 38.4 * u * u - 32.0 / 3.0 * u * u * u
+                  - 1.0 / 15.0 / (u * u * u))
+        p = hinv * (-3.2 + 1.0 / 15.0 / u
+                    + u * u * (32.0 / 3.0 + u * (-16.0 + u * (9.6 - 32.0 / 15.0 * u))))
+    return g, p
+
+
+@njit(cache=True)
+def node_moments(start, count, first, nchild, lo, hi, pos, mass, soft):
+    """Mass, centre of mass, quadrupole (xx, yy, zz, xy, xz, yz), size and max softening per node."""
+    n_nodes = start.shape[0]
+    M = np.zeros(n_nodes)
+    com = np.zeros((n_nodes, 3))
+    Q = np.zeros((n_nodes, 6))
+    hs = np.zeros(n_nodes)
+    size = np.zeros(n_nodes)
+    for k in range(n_nodes - 1, -1, -1):        # children have larger indices
+        size[k] = max(hi[k, 0] - lo[k, 0], hi[k, 1] - lo[k, 1], hi[k, 2] - lo[k, 2])
+        if first[k] < 0:
+            m_tot = 0.0
+            c = np.zeros(3)
+            hm = 0.0
+            for i in range(start[k], start[k] + count[k]):
+                m_tot += mass[i]
+                for a in range(3):
+                    c[a] += mass[i] * pos[i, a]
+                hm = max(hm, soft[i])
+            if m_tot > 0.0:
+                c /= m_tot
+            for i in range(start[k], start[k] + count[k]):
+                _add_quadrupole(Q[k], mass[i], pos[i, 0] - c[0], pos[i, 1] - c[1], pos[i, 2] - c[2])
+        else:
+            m_tot = 0.0
+            c = np.zeros(3)
+            hm = 0.0
+            for ch in range(first[k], first[k] + nchild[k]):
+                m_tot += M[ch]
+                for a in range(3):
+                    c[a] += M[ch] * com[ch, a]
+                hm = max(hm, hs[ch])
+            if m_tot > 0.0:
+                c /= m_tot
+            for ch in range(first[k], first[k] + nchild[k]):   # parallel-axis theorem
+                for b in range(6):
+                    Q[k, b] += Q[ch, b]
+                _add_quadrupole(Q[k], M[ch], com[ch, 0] - c[0], com[ch, 1] - c[1],
+                                com[ch, 2] - c[2])
+        M[k] = m_tot
+        com[k] = c
+        hs[k] = hm
+    return M, com, Q, hs, size
+
+
+@njit(cache=True, inline="always")
+def _add_quadrupole(q, m, dx, dy, dz):
+    d2 = dx * dx + dy * dy + dz * dz
+    q[0] += m * (3.0 * dx * dx - d2)
+    q[1] += m * (3.0 * dy * dy - d2)
+    q[2] += m * (3.0 * dz * dz - d2)
+    q[3] += m * 3.0 * dx * dy
+    q[4] += m * 3.0 * dx * dz
+    q[5] += m * 3.0 * dy * dz
+
+
+@njit(cache=True, inline="always")
+def _point_box_dist2(c, lo, hi):
+    d2 = 0.0
+    for a in range(3):
+        if c[a] < lo[a]:
+            d2 += (lo[a] - c[a]) ** 2
+        elif c[a] > hi[a]:
+            d2 += (c[a] - hi[a]) ** 2
+    return d2
+
+
+@njit(cache=True, inline="always")
+def _box_gap2(lo1, hi1, lo2, hi2):
+    d2 = 0.0
+    for a in range(3):
+        g = max(lo2[a] - hi1[a], lo1[a] - hi2[a], 0.0)
+        d2 += g * g
+    return d2
+
+
+@njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
+def tree_walk(start, count, first, nchild, lo, hi, groups, M, com, Q, hs, size,
+              pos, mass, soft, a_old, relative, theta, alpha, G, acc, pot, n_inter):
+    """Accelerations and potentials of all particles (one walk per group, see module docstring)."""
+    th2 = theta * theta
+    for gi in prange(groups.shape[0]):
+        g = groups[gi]
+        s = start[g]
+        e = s + count[g]
+        hg = 0.0
+        amin = np.inf
+        for i in range(s, e):
+            hg = max(hg, soft[i])
+            amin = min(amin, a_old[i])
+        glo = lo[g]
+        ghi = hi[g]
+        nodes = np.empty(256, np.int64)
+        leaves = np.empty(64, np.int64)
+        n_nodes = 0
+        n_leaves = 0
+        stack = np.empty(512, np.int64)
+        stack[0] = 0
+        sp = 1
+        while sp > 0:
+            sp -= 1
+            k = stack[sp]
+            if M[k] == 0.0:
+                continue
+            hmax = max(hs[k], hg)
+            if _box_gap2(glo, ghi, lo[k], hi[k]) > hmax * hmax:
+                d2 = _point_box_dist2(com[k], glo, ghi)
+                if relative:
+                    ok = G * M[k] * size[k] * size[k] <= alpha * amin * d2 * d2
+                else:
+                    ok = size[k] * size[k] < th2 * d2
+                if ok:
+                    if n_nodes == nodes.shape[0]:
+                        nodes = _grow(nodes)
+                    nodes[n_nodes] = k
+                    n_nodes += 1
+                    continue
+            if first[k] < 0:
+                if n_leaves == leaves.shape[0]:
+                    leaves = _grow(leaves)
+                leaves[n_leaves] = k
+                n_leaves += 1
+                continue
+            if sp + nchild[k] > stack.shape[0]:
+                stack = _grow(stack)
+            for ch in range(first[k], first[k] + nchild[k]):
+                stack[sp] = ch
+                sp += 1
+        for i in range(s, e):
+            xi = pos[i, 0]
+            yi = pos[i, 1]
+            zi = pos[i, 2]
+            ax = 0.0
+            ay = 0.0
+            az = 0.0
+            ph = 0.0
+            for t in range(n_nodes):
+                k = nodes[t]
+                dx = xi - com[k, 0]
+                dy = yi - com[k, 1]
+                dz = zi - com[k, 2]
+                r2 = dx * dx + dy * dy + dz * dz
+                rinv = 1.0 / np.sqrt(r2)
+                rinv2 = rinv * rinv
+                r3 = rinv * rinv2
+                r5 = r3 * rinv2
+                q = Q[k]
+                qx = q[0] * dx + q[3] * dy + q[4] * dz
+                qy = q[3] * dx + q[1] * dy + q[5] * dz
+                qz = q[4] * dx + q[5] * dy + q[2] * dz
+                rqr = dx * qx + dy * qy + dz * qz
+                f = -M[k] * r3 - 2.5 * rqr * r5 * rinv2
+                ax += f * dx + qx * r5
+                ay += f * dy + qy * r5
+                az += f * dz + qz * r5
+                ph -= M[k] * rinv + 0.5 * rqr * r5
+            n_pp = 0
+            for t in range(n_leaves):
+                k = leaves[t]
+                for j in range(start[k], start[k] + count[k]):
+                    if j == i:
+                        continue
+                    dx = xi - pos[j, 0]
+                    dy = yi - pos[j, 1]
+                    dz = zi - pos[j, 2]
+                    r = np.sqrt(dx * dx + dy * dy + dz * dz)
+                    gg, pp = softened(r, max(soft[i], soft[j]))
+                    ax -= mass[j] * gg * dx
+                    ay -= mass[j] * gg * dy
+                    az -= mass[j] * gg * dz
+                    ph += mass[j] * pp
+                n_pp += count[k]
+            acc[i, 0] = G * ax
+            acc[i, 1] = G * ay
+            acc[i, 2] = G * az
+            pot[i] = G * ph
+            n_inter[i] = n_nodes + n_pp
+
+
+@njit(cache=True)
+def _grow(a):
+    b = np.empty(2 * a.shape[0], a.dtype)
+    b[:a.shape[0]] = a
+    return b
+
+
+@njit(cache=True, parallel=True)
+def direct_sum(pos, mass, soft, G):
+    """Reference O(N^2) sum with the same softening: (acc[N, 3], pot[N])."""
+    n = pos.shape[0]
+    acc = np.zeros((n, 3))
+    pot = np.zeros(n)
+    for i in prange(n):
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        ph = 0.0
+        for j in range(n):
+            if j == i:
+                continue
+            dx = pos[i, 0] - pos[j, 0]
+            dy = pos[i, 1] - pos[j, 1]
+            dz = pos[i, 2] - pos[j, 2]
+            r = np.sqrt(dx * dx + dy * dy + dz * dz)
+            gg, pp = softened(r, max(soft[i], soft[j]))
+            ax -= mass[j] * gg * dx
+            ay -= mass[j] * gg * dy
+            az -= mass[j] * gg * dz
+            ph += mass[j] * pp
+        acc[i, 0] = G * ax
+        acc[i, 1] = G * ay
+        acc[i, 2] = G * az
+        pot[i] = G * ph
+    return acc, pot
+
+
+def tree_accelerations(tree, pos, mass, soft, *, opening="bh", theta=0.7, err_tol_force=0.005,
+                       a_old=None, G=1.0):
+    """Gravity of particles already in the tree's (Morton) order: (acc, pot, interactions)."""
+    if opening not in OPENINGS:
+        raise ValueError(f"opening = {opening!r}: must be one of {OPENINGS}")
+    M, com, Q, hs, size = node_moments(tree.start, tree.count, tree.first_child, tree.n_child,
+                                       tree.lo, tree.hi, pos, mass, soft)
+    relative = opening == "relative"
+    if relative and a_old is None:              # GADGET: the first force uses the BH criterion
+        a_old = np.linalg.norm(tree_accelerations(tree, pos, mass, soft, theta=theta, G=G)[0],
+                               axis=1)
+    a_mag = np.zeros(len(pos)) if a_old is None else np.ascontiguousarray(a_old, dtype=np.float64)
+    n = len(pos)
+    acc = np.empty((n, 3))
+    pot = np.empty(n)
+    n_inter = np.empty(n, np.int64)
+    tree_walk(tree.start, tree.count, tree.first_child, tree.n_child, tree.lo, tree.hi,
+              tree.groups, M, com, Q, hs, size, pos, mass, soft, a_mag, relative, theta,
+              err_tol_force, G, acc, pot, n_inter)
+    return acc, pot, n_inter
+
+
+def accelerations(pos, mass, softening, *, theta=0.7, G=1.0, opening="bh", err_tol_force=0.005,
+                  return_interactions=False):
+    """Softened gravitational accelerations and potentials of a particle set (open boundaries).
+
+    `softening`: spline-kernel support length per particle (or one number); the force is exactly
+    Newtonian beyond it.  Returns (acc[N, 3], pot[N]) in the input order (and the number of
+    interactions per particle if asked)."""
+    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    n = len(pos)
+    mass = np.ascontiguousarray(np.broadcast_to(np.asarray(mass, dtype=np.float64), (n,)))
+    soft = np.ascontiguousarray(np.broadcast_to(np.asarray(softening, dtype=np.float64), (n,)))
+    period = np.zeros(3)
+    order = treemod.sort_order(pos, period)
+    p, m, h = pos[order], mass[order], soft[order]
+    tree = treemod.build(p, h, period)
+    acc_s, pot_s, n_s = tree_accelerations(tree, p, m, h, opening=opening, theta=theta,
+                                           err_tol_force=err_tol_force, G=G)
+    acc = np.empty_like(acc_s)
+    pot = np.empty_like(pot_s)
+    acc[order] = acc_s
+    pot[order] = pot_s
+    if return_interactions:
+        ni = np.empty_like(n_s)
+        ni[order] = n_s
+        return acc, pot, ni
+    return acc, pot

@@ -1,0 +1,88 @@
+"""Tree gravity: softening kernel, node moments, accuracy against direct summation."""
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from galsph import gravity, kernels
+from galsph.ics.spheres import hernquist, plummer
+
+
+def test_softening_is_the_potential_of_a_cubic_spline_mass():
+    h = 0.7
+    s3 = kernels.sigma(kernels.CUBIC, 3)
+    for r in [0.01, 0.1, 0.3, 0.349, 0.351, 0.5, 0.69, 0.7, 0.71, 2.0]:
+        g, p = gravity.softened(r, h)
+        # g = p'(r) / r
+        eps = 1e-6
+        dp = (gravity.softened(r + eps, h)[1] - gravity.softened(r - eps, h)[1]) / (2 * eps)
+        assert g == pytest.approx(dp / r, rel=1e-6)
+        # g r^3 = M(<r) of a unit mass distributed as W(r, h)
+        w = lambda x: 4 * np.pi * x * x * kernels.kernel_values(np.array([x]), h, kernels.CUBIC,
+                                                                3, s3)[0][0]
+        m_in = quad(w, 0.0, min(r, h), points=[0.5 * h])[0]
+        assert g * r ** 3 == pytest.approx(m_in, rel=1e-8)
+    assert gravity.softened(2.0, h) == (1 / 8.0, -0.5)
+
+
+def _errors(pos, mass, soft, **kw):
+    acc, pot, ni = gravity.accelerations(pos, mass, soft, return_interactions=True, **kw)
+    ref, pref = gravity.direct_sum(pos, mass, np.broadcast_to(soft, len(pos)).copy(), 1.0)
+    err = np.linalg.norm(acc - ref, axis=1) / np.linalg.norm(ref, axis=1)
+    perr = np.abs(pot / pref - 1)
+    return err, perr, ni, acc, ref
+
+
+def _uniform_cube(n, seed=2):
+    rng = np.random.default_rng(seed)
+    return rng.random((n, 3)), np.full(n, 1.0 / n)
+
+
+MODELS = {
+    "cube": lambda n: _uniform_cube(n),
+    "plummer": lambda n: plummer(n, r_max=20.0)[0::2],
+    "hernquist": lambda n: hernquist(n, r_max=50.0),
+}
+
+
+@pytest.mark.parametrize("model", list(MODELS))
+def test_tree_force_against_direct_sum(model):
+    n = 20000
+    pos, mass = MODELS[model](n)
+    soft = 0.01 if model != "cube" else 0.002
+    p99 = {}
+    for theta in (0.5, 0.7, 1.0):
+        err, perr, ni, acc, ref = _errors(pos, mass, soft, theta=theta)
+        p99[theta] = np.percentile(err, 99)
+        assert np.percentile(perr, 99) < p99[theta]      # potentials are more accurate
+        assert np.mean(ni) < 0.2 * n                    # and cheaper than the direct sum
+    assert p99[0.7] < 0.02, p99
+    assert p99[0.5] < p99[0.7] < p99[1.0], p99
+    err, _, _, _, _ = _errors(pos, mass, soft, opening="relative", err_tol_force=0.005)
+    assert np.percentile(err, 99) < 0.02
+
+
+def test_total_momentum_change_is_small():
+    pos, mass = MODELS["plummer"](5000)
+    acc, _ = gravity.accelerations(pos, mass, 0.01, theta=0.7)
+    f = np.sum(mass[:, None] * acc, axis=0)
+    assert np.linalg.norm(f) < 1e-3 * np.sum(mass * np.linalg.norm(acc, axis=1))
+
+
+def test_quadrupole_node_far_field():
+    """A distant compact cluster acts as one accepted node: the quadrupole term removes most of
+    the monopole's error (what remains is octupole order)."""
+    rng = np.random.default_rng(4)
+    cl = 0.1 * rng.standard_normal((200, 3)) * [1.0, 0.5, 0.2]
+    far = np.array([[5.0, 3.0, -2.0]])
+    pos = np.vstack([cl, far])
+    mass = np.concatenate([rng.uniform(0.5, 1.5, 200), [1e-12]])
+    acc, pot, ni = gravity.accelerations(pos, mass, 1e-4, theta=0.5, return_interactions=True)
+    assert ni[-1] < 10                                   # the cluster came as node(s)
+    ref, pref = gravity.direct_sum(pos, mass, np.full(201, 1e-4), 1.0)
+    M = mass[:200].sum()
+    d = far[0] - (mass[:200, None] * cl).sum(0) / M
+    mono = -M * d / np.linalg.norm(d) ** 3
+    err_mono = np.linalg.norm(mono - ref[-1]) / np.linalg.norm(ref[-1])
+    err = np.linalg.norm(acc[-1] - ref[-1]) / np.linalg.norm(ref[-1])
+    assert err < 0.1 * err_mono, (err, err_mono)
+    assert abs(pot[-1] / pref[-1] - 1) < 1e-6
