@@ -1,7 +1,7 @@
 """Analysis helpers: yt loading with the file's own units, and comparisons with exact solutions.
 
 The run-directory scripts (`runs/<problem>/analyse.py`) call `riemann_report`, `sedov_report` or
-`noh_report`,
+`noh_report` or `evrard_report`,
 which read the last snapshot of every output directory of the run (one per scheme), print the
 metric and write a PNG profile plot beside the config.
 """
@@ -274,6 +274,65 @@ def noh_report(rundir, png="profile.png"):
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     ax.set_title(f"Noh implosion, {dim}D, t = {t:.3g}, gamma = {gamma:.4g}")
+    fig.tight_layout()
+    fig.savefig(rundir / png, dpi=120)
+    plt.close(fig)
+    print(f"plot written to {rundir / png}")
+    return out
+
+
+# -- Evrard collapse ---------------------------------------------------------------------------
+
+def evrard_report(rundir, png="profile.png"):
+    """Energy conservation and radial rho, A, v_r profiles of each output directory's last
+    snapshot (binned in log r), with E(t)/E(0) from energy.csv."""
+    rundir = Path(rundir)
+    runs = last_snapshots(rundir)
+    if not runs:
+        raise SystemExit(f"{rundir}: no snapshots found; run `galsph run {rundir}` first")
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5))
+    out = {}
+    for c, (name, snap) in zip(["tab:blue", "tab:red", "tab:green", "tab:purple"], runs.items()):
+        parts, hdr = read_snapshot(snap)
+        centre = np.sum(parts.mass[:, None] * parts.pos, axis=0) / parts.mass.sum()
+        d = parts.pos - centre
+        r = np.sqrt(np.sum(d ** 2, axis=1))
+        vr = np.sum(parts.vel * d, axis=1) / np.maximum(r, 1e-12)
+        e = np.genfromtxt(snap.parent / "energy.csv", delimiter=",", names=True)
+        drift = float(np.max(np.abs(e["total"] / e["total"][0] - 1.0)))
+        out[name] = {"t": hdr["Time"], "max_dE": drift}
+        print(f"{snap}: {hdr['SPHScheme']}, t = {hdr['Time']:.3g}, N = {parts.n}: max |E/E0 - 1| "
+              f"= {drift:.2e} over {len(e)} rows; W = {e['potential'][-1]:.4f}, "
+              f"K = {e['kinetic'][-1]:.4f}, U = {e['thermal'][-1]:.4f}")
+        edges = np.logspace(-2.5, 0.3, 36)
+        idx = np.digitize(r, edges) - 1
+        ok = (idx >= 0) & (idx < len(edges) - 1)
+        mids = np.sqrt(edges[1:] * edges[:-1])
+        label = f"{name}/ ({hdr['SPHScheme']}, N = {parts.n})"
+        for ax, vals, ylab in ((axes[0, 0], parts.rho, r"density $\rho$"),
+                               (axes[0, 1], parts.A, r"entropy $A = P/\rho^\gamma$"),
+                               (axes[1, 0], vr, r"radial velocity $v_r$")):
+            cnt = np.bincount(idx[ok], minlength=len(mids))
+            mean = np.bincount(idx[ok], weights=vals[ok], minlength=len(mids)) / np.maximum(cnt, 1)
+            sel = cnt > 0
+            ax.plot(r, vals, ".", ms=0.5, alpha=0.1, color=c)
+            ax.plot(mids[sel], mean[sel], "-", color=c, lw=1.4, label=label)
+            ax.set_xscale("log")
+            ax.set_xlabel("r")
+            ax.set_ylabel(ylab)
+            ax.grid(alpha=0.3)
+        axes[1, 1].plot(e["time"], e["total"] / e["total"][0], "-", color=c, label=label)
+    axes[0, 0].set_yscale("log")
+    axes[0, 1].set_yscale("log")
+    axes[1, 1].set_ylim(0.98, 1.02)
+    axes[1, 1].set_xlabel("t")
+    axes[1, 1].set_ylabel(r"$E_{tot}/E_{tot}(0)$")
+    axes[1, 1].grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"Evrard collapse at t = {hdr['Time']:.3g}")
     fig.tight_layout()
     fig.savefig(rundir / png, dpi=120)
     plt.close(fig)

@@ -99,6 +99,20 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "dt_min": _num(0.0, default=0.0, help="a particle needing a shorter step stops the run"),
         "individual": Key("bool", True, help="individual power-of-two steps (false: one global step)"),
         "limiter": Key("bool", True, help="Saitoh & Makino limiter with wake-ups"),
+        "eta_grav": _num(0.0, 1.0, default=0.025, excl=True,
+                         help="dt = sqrt(2 eta eps / |a|), eps = softening / 2.8"),
+    },
+    "gravity": {
+        "on": Key("bool", False, help="self-gravity of all particles (tree, galsph.gravity)"),
+        "G": _num(0.0, default=0.0, help="gravitational constant in code units; 0 = the "
+                                         "physical value for [units]"),
+        "opening": Key("str", "bh", choices=("bh", "relative")),
+        "theta": _num(0.0, 2.0, default=0.7, excl=True),
+        "err_tol_force": _num(0.0, 1.0, default=0.005, excl=True),
+        "softening": Key("table", {"gas": 0.0, "dm": 0.0, "stars": 0.0},
+                         table={"gas": _num(0.0, default=0.0), "dm": _num(0.0, default=0.0),
+                                "stars": _num(0.0, default=0.0)},
+                         help="spline-kernel support length per type (Newtonian beyond it)"),
     },
     "output": {
         "times": Key("floats", default=[]),
@@ -204,6 +218,7 @@ class Config:
     units: MappingProxyType
     hydro: MappingProxyType
     time: MappingProxyType
+    gravity: MappingProxyType
     output: MappingProxyType
     ics: MappingProxyType          # raw; validated by the problem's own schema in run.py
 
@@ -257,6 +272,10 @@ def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
         if not sim["t_begin"] <= t <= sim["t_end"]:
             raise ConfigError(f"{file}: [output] times contains {t:g}: must be in "
                               f"[t_begin, t_end] = [{sim['t_begin']:g}, {sim['t_end']:g}]")
+    grav = sections["gravity"]
+    if grav["on"] and grav["softening"]["gas"] <= 0:
+        raise ConfigError(f"{file}: [gravity] softening.gas = {grav['softening']['gas']:g}: must "
+                          "be > 0 when gravity is on (spline support length)")
     d = sections["output"]["directory"]
     if not d or Path(d).is_absolute() or ".." in Path(d).parts or Path(d) == Path("."):
         raise ConfigError(f"{file}: [output] directory = {_toml_repr(d)}: must be a relative "

@@ -128,8 +128,9 @@ def _box_gap2(lo1, hi1, lo2, hi2):
 
 @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
 def tree_walk(start, count, first, nchild, lo, hi, groups, M, com, Q, hs, size,
-              pos, mass, soft, a_old, relative, theta, alpha, G, acc, pot, n_inter):
-    """Accelerations and potentials of all particles (one walk per group, see module docstring)."""
+              pos, mass, soft, a_old, active, relative, theta, alpha, G, acc, pot, n_inter):
+    """Accelerations and potentials of the active particles of `groups` (one walk per group, see
+    the module docstring)."""
     th2 = theta * theta
     for gi in prange(groups.shape[0]):
         g = groups[gi]
@@ -139,7 +140,8 @@ def tree_walk(start, count, first, nchild, lo, hi, groups, M, com, Q, hs, size,
         amin = np.inf
         for i in range(s, e):
             hg = max(hg, soft[i])
-            amin = min(amin, a_old[i])
+            if active[i]:
+                amin = min(amin, a_old[i])
         glo = lo[g]
         ghi = hi[g]
         nodes = np.empty(256, np.int64)
@@ -179,6 +181,8 @@ def tree_walk(start, count, first, nchild, lo, hi, groups, M, com, Q, hs, size,
                 stack[sp] = ch
                 sp += 1
         for i in range(s, e):
+            if not active[i]:
+                continue
             xi = pos[i, 0]
             yi = pos[i, 1]
             zi = pos[i, 2]
@@ -237,17 +241,17 @@ def _grow(a):
 
 
 @njit(cache=True, parallel=True)
-def direct_sum(pos, mass, soft, G):
-    """Reference O(N^2) sum with the same softening: (acc[N, 3], pot[N])."""
-    n = pos.shape[0]
+def _direct(pos, mass, soft, targets, G):
+    n = targets.shape[0]
     acc = np.zeros((n, 3))
     pot = np.zeros(n)
-    for i in prange(n):
+    for t in prange(n):
+        i = targets[t]
         ax = 0.0
         ay = 0.0
         az = 0.0
         ph = 0.0
-        for j in range(n):
+        for j in range(pos.shape[0]):
             if j == i:
                 continue
             dx = pos[i, 0] - pos[j, 0]
@@ -259,33 +263,87 @@ def direct_sum(pos, mass, soft, G):
             ay -= mass[j] * gg * dy
             az -= mass[j] * gg * dz
             ph += mass[j] * pp
-        acc[i, 0] = G * ax
-        acc[i, 1] = G * ay
-        acc[i, 2] = G * az
-        pot[i] = G * ph
+        acc[t, 0] = G * ax
+        acc[t, 1] = G * ay
+        acc[t, 2] = G * az
+        pot[t] = G * ph
     return acc, pot
 
 
+def direct_sum(pos, mass, soft, G=1.0, targets=None):
+    """Reference O(N^2) sum with the same softening: (acc, pot) of the `targets` (default all)."""
+    pos = np.ascontiguousarray(pos, dtype=np.float64)
+    n = len(pos)
+    mass = np.ascontiguousarray(np.broadcast_to(np.asarray(mass, dtype=np.float64), (n,)))
+    soft = np.ascontiguousarray(np.broadcast_to(np.asarray(soft, dtype=np.float64), (n,)))
+    targets = np.arange(n) if targets is None else np.asarray(targets, dtype=np.int64)
+    return _direct(pos, mass, soft, targets, G)
+
+
 def tree_accelerations(tree, pos, mass, soft, *, opening="bh", theta=0.7, err_tol_force=0.005,
-                       a_old=None, G=1.0):
-    """Gravity of particles already in the tree's (Morton) order: (acc, pot, interactions)."""
+                       a_old=None, G=1.0, active=None, out=None):
+    """Gravity of particles in the tree's (Morton) order: (acc, pot, interactions) of the active
+    ones (default all; with `out` = (acc, pot, n) arrays, only their active rows are written)."""
     if opening not in OPENINGS:
         raise ValueError(f"opening = {opening!r}: must be one of {OPENINGS}")
+    n = len(pos)
+    active = np.ones(n, np.bool_) if active is None else active
     M, com, Q, hs, size = node_moments(tree.start, tree.count, tree.first_child, tree.n_child,
                                        tree.lo, tree.hi, pos, mass, soft)
     relative = opening == "relative"
     if relative and a_old is None:              # GADGET: the first force uses the BH criterion
-        a_old = np.linalg.norm(tree_accelerations(tree, pos, mass, soft, theta=theta, G=G)[0],
-                               axis=1)
-    a_mag = np.zeros(len(pos)) if a_old is None else np.ascontiguousarray(a_old, dtype=np.float64)
-    n = len(pos)
-    acc = np.empty((n, 3))
-    pot = np.empty(n)
-    n_inter = np.empty(n, np.int64)
-    tree_walk(tree.start, tree.count, tree.first_child, tree.n_child, tree.lo, tree.hi,
-              tree.groups, M, com, Q, hs, size, pos, mass, soft, a_mag, relative, theta,
-              err_tol_force, G, acc, pot, n_inter)
+        a_old = np.linalg.norm(tree_accelerations(tree, pos, mass, soft, theta=theta, G=G,
+                                                  active=active)[0], axis=1)
+    a_mag = np.zeros(n) if a_old is None else np.ascontiguousarray(a_old, dtype=np.float64)
+    acc, pot, n_inter = out if out is not None else (np.zeros((n, 3)), np.zeros(n),
+                                                     np.zeros(n, np.int64))
+    start, count, first, nchild, lo, hi, _, groups = treemod.walk_args(tree, active)
+    tree_walk(start, count, first, nchild, lo, hi, groups, M, com, Q, hs, size, pos, mass, soft,
+              a_mag, active, relative, theta, err_tol_force, G, acc, pot, n_inter)
     return acc, pot, n_inter
+
+
+class Gravity:
+    """Self-gravity of a run: the `[gravity]` settings, softening per particle type."""
+
+    def __init__(self, G, opening="bh", theta=0.7, err_tol_force=0.005, softening=None):
+        self.G = G
+        self.opening = opening
+        self.theta = theta
+        self.err_tol_force = err_tol_force
+        soft = dict(softening or {})
+        # support length per particle type 0..5 (gas, dm, disk, bulge, stars, bh)
+        self.by_type = np.array([soft.get("gas", 0.0), soft.get("dm", 0.0), soft.get("dm", 0.0),
+                                 soft.get("dm", 0.0), soft.get("stars", 0.0),
+                                 soft.get("stars", 0.0)])
+
+    def softening(self, parts):
+        return self.by_type[parts.ptype]
+
+    def accelerations(self, parts, tree, active, acc, pot):
+        """Write the gravitational acceleration and potential of the active particles."""
+        a_old = np.linalg.norm(acc, axis=1) if self.opening == "relative" else None
+        if a_old is not None and not np.any(a_old[active]):
+            a_old = None                        # first force: BH criterion
+        n = np.zeros(parts.n, np.int64)
+        tree_accelerations(tree, parts.pos, parts.mass, self.softening(parts),
+                           opening=self.opening, theta=self.theta,
+                           err_tol_force=self.err_tol_force, a_old=a_old, G=self.G,
+                           active=active, out=(acc, pot, n))
+
+    def potential_energy(self, parts, tree):
+        """W = 1/2 sum_i m_i phi_i over all particles (a full walk)."""
+        acc = np.zeros((parts.n, 3))
+        pot = np.zeros(parts.n)
+        self.accelerations(parts, tree, np.ones(parts.n, np.bool_), acc, pot)
+        return 0.5 * float(np.sum(parts.mass * pot))
+
+    def timestep(self, parts, eta, acc):
+        """dt = sqrt(2 eta eps / |a|) with the Plummer-equivalent eps = softening / 2.8."""
+        a = np.linalg.norm(acc, axis=1)
+        eps = self.softening(parts) / 2.8
+        with np.errstate(divide="ignore"):
+            return np.sqrt(2.0 * eta * eps / a)
 
 
 def accelerations(pos, mass, softening, *, theta=0.7, G=1.0, opening="bh", err_tol_force=0.005,

@@ -54,7 +54,8 @@ def drift_predict(pos, vel, vel_full, acc, A, A_full, dAdt, h, div_v, gas, ti_be
 
 class Integrator:
     def __init__(self, parts, hydro: Hydro, period, *, courant, dt_max, dt_min, t_begin,
-                 individual=True, limiter=True, u_min=0.0, sources=(), rebuild_fraction=0.1):
+                 individual=True, limiter=True, u_min=0.0, sources=(), rebuild_fraction=0.1,
+                 gravity=None, eta_grav=0.025):
         self.parts = parts
         self.hydro = hydro
         self.period = np.asarray(period, dtype=np.float64)
@@ -66,6 +67,8 @@ class Integrator:
         self.u_min = u_min
         self.sources = list(sources)
         self.rebuild_fraction = rebuild_fraction
+        self.gravity = gravity              # galsph.gravity.Gravity or None
+        self.eta_grav = eta_grav
         self.t = t_begin
         self.timeline = None
         self.ti = 0                  # current integer time on the timeline
@@ -91,6 +94,7 @@ class Integrator:
         p.v_sig[:] = 2.0 * p.c
         gas = self.gas
         self.hydro.force(p, self.tree, gas)
+        self._gravity(np.ones(p.n, np.bool_))
         for src in self.sources:              # accelerations and rates at t_begin (no change: dt = 0)
             src.apply(p, gas, np.zeros(p.n), self)
         if self.u_min > 0:
@@ -110,6 +114,8 @@ class Integrator:
         """The criteria: 2 C H / v_sig, the source terms' constraints (per particle of sel)."""
         p = self.parts
         dt = self.hydro.courant_dt(p, self.courant, sel)
+        if self.gravity is not None:
+            dt = np.minimum(dt, self.gravity.timestep(p, self.eta_grav, p.acc)[sel])
         for src in self.sources:
             c = src.timestep(p, self)
             if c is not None:
@@ -267,6 +273,7 @@ class Integrator:
         self.hydro.density(p, self.tree, active, dt=step_dt)
         treemod.refit_hmax(self.tree, p.h)
         self.hydro.force(p, self.tree, active)
+        self._gravity(active)
         for src in self.sources:
             src.apply(p, active, step_dt, self)
         ia = np.flatnonzero(active)             # index arrays: cheap when few are active
@@ -285,6 +292,15 @@ class Integrator:
         self.last = {"n_active": n_active, "bins": bins_active, "woken": n_woken}
         self.check_state(kicked)
         return dt
+
+    def _gravity(self, active):
+        """Add self-gravity to the accelerations of the active particles (hydro already set)."""
+        if self.gravity is None:
+            return
+        p = self.parts
+        self.gravity.accelerations(p, self.tree, active, p.acc_grav, p.pot)
+        ia = np.flatnonzero(active)
+        p.acc[ia] += p.acc_grav[ia]
 
     def _update_tree(self, n_active, n_gas):
         self.active_since_build += n_active
@@ -331,9 +347,11 @@ class Integrator:
                                  f"{ids[gas][bad][:5].tolist()}) at t = {self.t:.6g}")
 
     def energies(self):
-        """Kinetic and thermal energy and momentum at the current time (predicted where inactive)."""
+        """Kinetic, thermal and gravitational potential energy and momentum at the current time
+        (predicted where inactive; the potential from a full tree walk)."""
         p = self.parts
         ekin = 0.5 * float(np.sum(p.mass * np.sum(p.vel ** 2, axis=1)))
         eth = self.hydro.thermal_energy(p)
+        epot = 0.0 if self.gravity is None else self.gravity.potential_energy(p, self.tree)
         mom = np.sum(p.mass[:, None] * p.vel, axis=0)
-        return ekin, eth, mom
+        return ekin, eth, epot, mom

@@ -34,6 +34,8 @@ FIELDS = {
     "dhdt": ((), np.float64),
     "v_sig": ((), np.float64),
     "acc": ((3,), np.float64),      # hydro (+ gravity) acceleration of the last force pass
+    "acc_grav": ((3,), np.float64),  # gravitational part of acc (old acceleration for opening)
+    "pot": ((), np.float64),        # gravitational potential of the last force pass
     # individual timesteps (integrator.py / timestep.py): `vel` and `A` are the values at the
     # current time (predicted for inactive particles); the kicked ones drift the particle
     "vel_full": ((3,), np.float64),  # velocity after the last half kick: x += vel_full dt
@@ -63,6 +65,8 @@ class Particles:
     dhdt: np.ndarray
     v_sig: np.ndarray
     acc: np.ndarray
+    acc_grav: np.ndarray
+    pot: np.ndarray
     vel_full: np.ndarray
     A_full: np.ndarray
     time_bin: np.ndarray

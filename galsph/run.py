@@ -82,6 +82,9 @@ def prepare(rundir: Path, overrides: dict | None = None) -> Setup:
                           f"too small for [hydro] n_ngb = {n_ngb:g} at this resolution (support "
                           f"radius {float(np.max(parts.h)):.3g} must stay below half the "
                           f"shortest periodic side)")
+    if cfg.gravity["on"] and period.any():
+        raise ConfigError(f"{cfile}: [gravity] on = true: periodic gravity is not available yet; "
+                          "use [simulation] periodic = false")
     thermal = {k: parts.extra.pop(k) for k in ("u", "A") if k in parts.extra}
     if len(thermal) != 1:
         raise RuntimeError(f"IC generator {name!r} must set exactly one of extra['u'], extra['A']")
@@ -127,7 +130,7 @@ class Run:
                           self.resolved())
         self.log = open(self.outdir / "galsph.log", "w", buffering=1)
         self.energy = open(self.outdir / "energy.csv", "w", buffering=1)
-        self.energy.write("time,kinetic,thermal,total,px,py,pz\n")
+        self.energy.write("time,kinetic,thermal,potential,total,px,py,pz\n")
         self.timesteps = open(self.outdir / "timesteps.csv", "w", buffering=1)
         self.timesteps.write("step,time,dt,active,woken,wall,active_per_bin\n")
 
@@ -141,6 +144,18 @@ class Run:
         if np.isfinite(hmax):
             out["hydro"]["h_max"] = hmax
         return out
+
+    def grav_const(self) -> float:
+        g = self.setup.config.gravity
+        return g["G"] or units.G_CODE
+
+    def gravity(self):
+        g = self.setup.config.gravity
+        if not g["on"]:
+            return None
+        from .gravity import Gravity
+        return Gravity(self.grav_const(), g["opening"], g["theta"], g["err_tol_force"],
+                       dict(g["softening"]))
 
     def say(self, msg):
         self.log.write(f"[{wallclock.strftime('%H:%M:%S')}] {msg}\n")
@@ -157,14 +172,14 @@ class Run:
                        dimensions=s.hydro_params.dim, gamma=s.hydro_params.gamma,
                        scheme=s.hydro_params.scheme, kernel=s.hydro_params.kernel,
                        params=params, periodic=cfg.simulation["periodic"],
-                       grav_const=units.G_CODE)
+                       grav_const=self.grav_const())
         self.say(f"snapshot {path.name} at t = {self.integ.t:.6g}")
         return path
 
     def energy_row(self):
-        ekin, eth, mom = self.integ.energies()
-        self.energy.write(f"{self.integ.t:.12e},{ekin:.12e},{eth:.12e},{ekin + eth:.12e},"
-                          f"{mom[0]:.12e},{mom[1]:.12e},{mom[2]:.12e}\n")
+        ekin, eth, epot, mom = self.integ.energies()
+        self.energy.write(f"{self.integ.t:.12e},{ekin:.12e},{eth:.12e},{epot:.12e},"
+                          f"{ekin + eth + epot:.12e},{mom[0]:.12e},{mom[1]:.12e},{mom[2]:.12e}\n")
 
     def timestep_row(self, dt, wall):
         """step, time, dt, active and woken-up particles, wall seconds, 'bin:count ...' of the active."""
@@ -188,7 +203,7 @@ class Run:
         self.integ = Integrator(s.parts, hydro, s.period, courant=tm["courant"],
                                 dt_max=tm["dt_max"] or (t1 - t0), dt_min=tm["dt_min"],
                                 t_begin=t0, individual=tm["individual"], limiter=tm["limiter"],
-                                u_min=u_min)
+                                u_min=u_min, gravity=self.gravity(), eta_grav=tm["eta_grav"])
         self.say(f"galsph {__version__}: {s.parts.n} particles, scheme {s.hydro_params.scheme}, "
                  f"kernel {s.hydro_params.kernel}, N_ngb {s.hydro_params.n_ngb:g}, "
                  f"dimensions {s.hydro_params.dim}")

@@ -5,10 +5,11 @@ support-radius guess and either `extra["A"]` (the entropy, when the problem is d
 pressures) or `extra["u"]` (the specific internal energy, when it is defined by energies; the
 run converts u to A consistently with the chosen scheme, iterating for pressure-entropy).
 """
-from . import shocks
+from . import shocks, spheres
 
 PROBLEMS = {
     "riemann": (shocks.RIEMANN_SCHEMA, shocks.make_riemann),
     "sedov": (shocks.SEDOV_SCHEMA, shocks.make_sedov),
     "noh": (shocks.NOH_SCHEMA, shocks.make_noh),
+    "evrard": (spheres.EVRARD_SCHEMA, spheres.make_evrard),
 }

@@ -2,6 +2,8 @@
 
 Radii are drawn by inverting the cumulative mass M(<r)/M: Plummer r = a / sqrt(X^(-2/3) - 1),
 Hernquist r = a sqrt(X) / (1 - sqrt(X)) (truncated at r_max); directions are isotropic.
+Evrard (1988): a cold gas sphere rho = M/(2 pi R^2 r) at rest, made by stretching a cubic
+lattice in a sphere radially, r = R (r_l/R)^(3/2), so that M(<r) = M r^2/R^2 without Poisson noise.
 Plummer velocities follow its isotropic distribution function f(E) ~ (-E)^(7/2) (Aarseth,
 Henon & Wielen 1974): speed q v_esc with q drawn from g(q) = q^2 (1 - q^2)^(7/2) by rejection.
 Units: G = 1 unless given.
@@ -9,6 +11,21 @@ Units: G = 1 unless given.
 from __future__ import annotations
 
 import numpy as np
+
+from galsph import kernels
+from galsph.config import Key
+from galsph.particles import Particles
+
+from .lattice import lattice
+
+EVRARD_SCHEMA = {
+    "problem": Key("str", "evrard"),
+    "n": Key("int", 100000, min=100, max=100000000, help="about this many particles"),
+    "R": Key("float", 1.0, min=0.0, exclusive_min=True),
+    "M": Key("float", 1.0, min=0.0, exclusive_min=True),
+    "u": Key("float", 0.05, min=0.0, exclusive_min=True,
+             help="specific internal energy (0.05 G M / R in the standard set-up)"),
+}
 
 
 def _isotropic(rng, n):
@@ -45,3 +62,24 @@ def hernquist(n, a=1.0, M=1.0, r_max=100.0, seed=1):
     s = np.sqrt(rng.uniform(0.0, x_max, n))
     r = a * s / (1.0 - s)
     return r[:, None] * _isotropic(rng, n), np.full(n, M * x_max / n)
+
+
+def make_evrard(params, ctx) -> Particles:
+    """Evrard collapse: rho = M / (2 pi R^2 r), u uniform, at rest, centred in the box."""
+    dim, box = ctx["dim"], ctx["box"]
+    if dim != 3:
+        raise ValueError("problem = \"evrard\" needs dimensions = 3")
+    R, M = params["R"], params["M"]
+    m_side = int(round((params["n"] * 6.0 / np.pi) ** (1.0 / 3.0)))
+    pts = lattice([-R, -R, -R], [R, R, R], [m_side] * 3, "cubic")
+    r_l = np.sqrt(np.sum(pts ** 2, axis=1))
+    pts, r_l = pts[r_l < R], r_l[r_l < R]
+    r = R * (r_l / R) ** 1.5
+    pos = pts * (r / np.maximum(r_l, 1e-300))[:, None] + 0.5 * box
+    n = len(pos)
+    m = M / n
+    rho = M / (2.0 * np.pi * R * R * np.maximum(r, 1e-3 * R))
+    h = (ctx["n_ngb"] * m / (kernels.kappa(3) * rho)) ** (1.0 / 3.0)
+    parts = Particles.gas(pos, np.zeros((n, 3)), np.full(n, m), h=h)
+    parts.extra["u"] = np.full(n, params["u"])
+    return parts

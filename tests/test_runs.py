@@ -157,3 +157,17 @@ def test_dt_min_stops_the_run_with_a_diagnostic_snapshot(tmp_path):
     assert len(res.stderr.strip().splitlines()) == 1
     parts, hdr = read_snapshot(run / "output" / "diagnostic.hdf5")
     assert parts.n == 450
+
+
+@pytest.mark.parametrize("scheme", ["pressure-entropy", "density-entropy"])
+def test_evrard_collapse_conserves_energy(tmp_path, scheme):
+    run = _copy("evrard", tmp_path)
+    _run(run, "ics.n=3000", f"hydro.scheme={scheme}", "output.times=[]", "simulation.t_end=0.8")
+    e = _energy(run / "output")
+    # the sphere collapses (W deepens by half) and bounces; E = K + U + W is conserved
+    assert e["potential"][-1] < 1.5 * e["potential"][0]
+    assert np.max(np.abs(e["total"] / e["total"][0] - 1)) < 0.01
+    parts, hdr = read_snapshot(run / "output" / "snapshot_001.hdf5")
+    assert hdr["GravConst"] == 1.0
+    w0 = -2.0 / 3.0                                    # -2/3 G M^2 / R for rho ~ 1/r
+    assert e["potential"][0] == pytest.approx(w0, rel=0.03)
