@@ -53,11 +53,13 @@ def main():
     except ImportError:
         pytreegrav = None
         print("pytreegrav not installed (pip install pytreegrav): galsph only")
-    warm = model("plummer", 2000)
+    warm = model("plummer", 20000)              # compile both codes outside the timings
     gravity.accelerations(*warm, theta=a.theta)
     if pytreegrav is not None:
-        pytreegrav.Accel(warm[0], warm[1], np.full(2000, warm[2]), theta=0.7, parallel=True,
-                         quadrupole=True)
+        for name in a.models:
+            w = model(name, 20000)
+            pytreegrav.Accel(w[0], w[1], np.full(20000, w[2]), theta=0.7, parallel=True,
+                             quadrupole=True)
     rows = []
     for n in [int(x) for x in a.n]:
         for name in a.models:

@@ -38,6 +38,13 @@ def last_snapshots(rundir):
     return out
 
 
+def _snapshots_or_exit(rundir):
+    runs = last_snapshots(rundir)
+    if not runs:
+        raise SystemExit(f"{rundir}: no snapshots found; run `galsph run {rundir}` first")
+    return runs
+
+
 def _read_config(rundir):
     with open(Path(rundir) / "config.toml", "rb") as f:
         return tomllib.load(f)
@@ -62,9 +69,7 @@ def riemann_report(rundir, window=(0.6, 1.5), png="profile.png", reference_csv=N
     left = (ics["left"]["rho"], ics["left"]["P"], ics["left"].get("v", 0.0))
     right = (ics["right"]["rho"], ics["right"]["P"], ics["right"].get("v", 0.0))
     x0 = 0.5 * cfg["simulation"]["box_size"][0]
-    runs = last_snapshots(rundir)
-    if not runs:
-        raise SystemExit(f"{rundir}: no snapshots found; run `galsph run {rundir}` first")
+    runs = _snapshots_or_exit(rundir)
     results = {}
     for name, snap in runs.items():
         parts, hdr = read_snapshot(snap)
@@ -158,9 +163,7 @@ def sedov_report(rundir, png="profile.png"):
     gamma = cfg.get("hydro", {}).get("gamma", 5.0 / 3.0)
     dim = cfg["simulation"].get("dimensions", 3)
     E, rho0 = ics["energy"], ics.get("rho", 1.0)
-    runs = last_snapshots(rundir)
-    if not runs:
-        raise SystemExit(f"{rundir}: no snapshots found; run `galsph run {rundir}` first")
+    runs = _snapshots_or_exit(rundir)
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -243,9 +246,7 @@ def noh_report(rundir, png="profile.png"):
     ics = cfg["ics"]
     gamma = cfg.get("hydro", {}).get("gamma", 5.0 / 3.0)
     rho0, v0 = ics.get("rho", 1.0), ics.get("v", 1.0)
-    runs = last_snapshots(rundir)
-    if not runs:
-        raise SystemExit(f"{rundir}: no snapshots found; run `galsph run {rundir}` first")
+    runs = _snapshots_or_exit(rundir)
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -287,9 +288,7 @@ def evrard_report(rundir, png="profile.png"):
     """Energy conservation and radial rho, A, v_r profiles of each output directory's last
     snapshot (binned in log r), with E(t)/E(0) from energy.csv."""
     rundir = Path(rundir)
-    runs = last_snapshots(rundir)
-    if not runs:
-        raise SystemExit(f"{rundir}: no snapshots found; run `galsph run {rundir}` first")
+    runs = _snapshots_or_exit(rundir)
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -87,6 +87,21 @@ def align_to(bins, ti_now):
         bins[bad] += 1
 
 
+@njit(cache=True)
+def _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g, pos, h, select, period):
+    """Symmetric neighbour candidates of the selected particles of group g (nc = 0 if none)."""
+    radius = 0.0
+    for i in range(tstart[g], tstart[g] + tcount[g]):
+        if select[i]:
+            radius = max(radius, h[i])
+    cj = np.empty(512, np.int64)
+    cx = np.empty((4, 512))
+    if radius == 0.0:
+        return cj, cx, 0, True
+    return collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g, radius, True,
+                              period, pos, h, cj, cx)
+
+
 @njit(cache=True, parallel=True)
 def neighbour_max_bin(tstart, tcount, first, nchild, tlo, thi, thmax, groups, pos, h, bins,
                       select, period, out):
@@ -95,16 +110,8 @@ def neighbour_max_bin(tstart, tcount, first, nchild, tlo, thi, thmax, groups, po
         g = groups[gi]
         s = tstart[g]
         e = s + tcount[g]
-        radius = 0.0
-        for i in range(s, e):
-            if select[i]:
-                radius = max(radius, h[i])
-        if radius == 0.0:
-            continue
-        cj = np.empty(512, np.int64)
-        cx = np.empty((4, 512))
-        cj, cx, nc, exact = collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax,
-                                               g, radius, True, period, pos, h, cj, cx)
+        cj, cx, nc, exact = _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g,
+                                              pos, h, select, period)
         for i in range(s, e):
             if not select[i]:
                 continue
@@ -129,16 +136,8 @@ def flag_wakeups(tstart, tcount, first, nchild, tlo, thi, thmax, groups, pos, h,
         g = groups[gi]
         s = tstart[g]
         e = s + tcount[g]
-        radius = 0.0
-        for i in range(s, e):
-            if sources[i]:
-                radius = max(radius, h[i])
-        if radius == 0.0:
-            continue
-        cj = np.empty(512, np.int64)
-        cx = np.empty((4, 512))
-        cj, cx, nc, exact = collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax,
-                                               g, radius, True, period, pos, h, cj, cx)
+        cj, cx, nc, exact = _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g,
+                                              pos, h, sources, period)
         for i in range(s, e):
             if not sources[i]:
                 continue

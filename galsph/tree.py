@@ -125,39 +125,6 @@ def _build_nodes(keys, leaf_size, cap):
 
 
 @njit(cache=True)
-def _node_bounds(start, count, first, nchild, pos, h, lo, hi, hmax):
-    """Bounding boxes and max support radius, bottom-up (children have larger indices)."""
-    for k in range(start.shape[0] - 1, -1, -1):
-        if first[k] < 0:
-            for d in range(3):
-                lo[k, d] = np.inf
-                hi[k, d] = -np.inf
-            hm = 0.0
-            for i in range(start[k], start[k] + count[k]):
-                for d in range(3):
-                    x = pos[i, d]
-                    if x < lo[k, d]:
-                        lo[k, d] = x
-                    if x > hi[k, d]:
-                        hi[k, d] = x
-                if h[i] > hm:
-                    hm = h[i]
-            hmax[k] = hm
-        else:
-            c0 = first[k]
-            for d in range(3):
-                lo[k, d] = lo[c0, d]
-                hi[k, d] = hi[c0, d]
-            hm = hmax[c0]
-            for c in range(c0 + 1, c0 + nchild[k]):
-                for d in range(3):
-                    lo[k, d] = min(lo[k, d], lo[c, d])
-                    hi[k, d] = max(hi[k, d], hi[c, d])
-                hm = max(hm, hmax[c])
-            hmax[k] = hm
-
-
-@njit(cache=True)
 def _refit_hmax(start, count, first, nchild, h, hmax):
     for k in range(start.shape[0] - 1, -1, -1):
         if first[k] < 0:
@@ -191,9 +158,10 @@ def build(pos: np.ndarray, h: np.ndarray, period: np.ndarray, leaf_size: int = 1
     blo = np.empty((nnodes, 3))
     bhi = np.empty((nnodes, 3))
     hmax = np.empty(nnodes)
-    _node_bounds(start, count, first, nchild, pos, h, blo, bhi, hmax)
     leaves = np.nonzero(first < 0)[0].astype(np.int64)
     leaves = leaves[np.argsort(start[leaves], kind="stable")]
+    _leaf_bounds(leaves, start, count, pos, h, blo, bhi, hmax)
+    _internal_bounds(first, nchild, blo, bhi, hmax)
     groups = _groups(count, first, nchild, group_size)
     groups = groups[np.argsort(start[groups], kind="stable")]
     return Tree(start, count, first, nchild, blo, bhi, hmax, leaves, groups)
@@ -234,6 +202,7 @@ def walk_args(tree: Tree, select: np.ndarray | None = None) -> tuple:
 
 @njit(cache=True, parallel=True)
 def _leaf_bounds(leaves, start, count, pos, h, lo, hi, hmax):
+    """Bounding box and largest support radius of each leaf's particles."""
     for li in prange(leaves.shape[0]):
         k = leaves[li]
         for d in range(3):
@@ -250,6 +219,7 @@ def _leaf_bounds(leaves, start, count, pos, h, lo, hi, hmax):
 
 @njit(cache=True)
 def _internal_bounds(first, nchild, lo, hi, hmax):
+    """Boxes and hmax of internal nodes from their children, bottom-up (children come later)."""
     for k in range(first.shape[0] - 1, -1, -1):
         c0 = first[k]
         if c0 < 0:
