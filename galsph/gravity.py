@@ -14,6 +14,12 @@ softening inside.  A node accepted for a walk group acts on each particle of it 
 
     phi = -G [M/r + (r.Q.r)/(2 r^5)],   a = -G M r/r^3 + G [Q r/r^5 - 5 (r.Q.r) r/(2 r^7)].
 
+Periodic cubes use TreePM (Springel 2005): the long-range force on a mesh (`galsph.pm`), the
+short-range force, erfc-truncated, from the tree with minimum-image separations; chosen over an
+Ewald-corrected tree because the mesh part costs O(N + M log M) for all particles at once and the
+truncated walk visits only nodes within RCUT r_s, which is what makes 1e6-particle
+cosmological boxes affordable (an Ewald tree walks the whole box for every particle).
+
 Acceptance (per group of <= 48 particles, d = distance from c to the group's bounding box; the
 node's box must also lie farther than every softening length from the group's box):
     "bh":        l < theta d                                     (Barnes & Hut 1986)
@@ -25,8 +31,11 @@ import numpy as np
 from numba import njit, prange
 
 from . import tree as treemod
+from .pm import default_split, pm_accelerations, short_range_factors
+from .tree import box_gap2, nearest_image
 
 OPENINGS = ("bh", "relative")
+SHORT_NODE = 0.5     # TreePM: nodes larger than SHORT_NODE r_s are always opened within r_cut
 
 
 @njit(cache=True, inline="always")
@@ -118,20 +127,58 @@ def _point_box_dist2(c, lo, hi):
 
 
 @njit(cache=True, inline="always")
-def _box_gap2(lo1, hi1, lo2, hi2):
-    d2 = 0.0
+def _nearest(c, glo, ghi, period):
+    """The periodic image of point c nearest to the box [glo, ghi] (open axes: c itself)."""
+    out = np.empty(3)
     for a in range(3):
-        g = max(lo2[a] - hi1[a], lo1[a] - hi2[a], 0.0)
-        d2 += g * g
-    return d2
+        x = c[a]
+        L = period[a]
+        if L > 0.0:
+            x -= L * np.floor((x - 0.5 * (glo[a] + ghi[a])) / L + 0.5)
+        out[a] = x
+    return out
+
+
+SHORT_TABLE = 4096   # entries of the tabulated short-range factors over 0 <= r <= r_cut
+
+
+@njit(cache=True)
+def _short_table(x_cut):
+    """short_range_factors(x r_s, r_s) at x = x_cut k / SHORT_TABLE, k = 0..SHORT_TABLE+1."""
+    t = np.empty((SHORT_TABLE + 2, 2))
+    for k in range(SHORT_TABLE + 2):
+        t[k, 0], t[k, 1] = short_range_factors(x_cut * k / SHORT_TABLE, 1.0)
+    return t
+
+
+@njit(cache=True, inline="always")
+def _short_factors(r, scale, table):
+    """Linear interpolation of the table at u = r scale (scale = SHORT_TABLE / r_cut), zero
+    beyond r_cut; relative error below 1e-6 with 4096 entries."""
+    u = r * scale
+    k = int(u)
+    if k >= SHORT_TABLE:
+        return 0.0, 0.0                     # beyond r_cut: the mesh carries it all
+    w = u - k
+    return (table[k, 0] + w * (table[k + 1, 0] - table[k, 0]),
+            table[k, 1] + w * (table[k + 1, 1] - table[k, 1]))
 
 
 @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
 def tree_walk(start, count, first, nchild, lo, hi, groups, M, com, Q, hs, size,
-              pos, mass, soft, a_old, active, relative, theta, alpha, G, acc, pot, n_inter):
+              pos, mass, soft, a_old, active, relative, theta, alpha, G, period, r_s, r_cut,
+              acc, pot, n_inter):
     """Accelerations and potentials of the active particles of `groups` (one walk per group, see
-    the module docstring)."""
+    the module docstring).  With r_s > 0 (periodic TreePM) only the short-range part is summed:
+    minimum-image separations, forces times erfc(r/2r_s) + r/(r_s sqrt(pi)) exp(-r^2/4r_s^2),
+    potentials times erfc(r/2r_s), pairs beyond r_cut skipped, and nodes accepted only if smaller
+    than SHORT_NODE r_s as well (a multipole cannot follow the truncation factor across a node
+    comparable to r_s; with this, a uniform lattice sums to zero by symmetry)."""
     th2 = theta * theta
+    short = r_s > 0.0
+    r_cut2 = r_cut * r_cut
+    table = _short_table(r_cut / r_s if short else 1.0)
+    scale = SHORT_TABLE / r_cut if short else 0.0
     for gi in prange(groups.shape[0]):
         g = groups[gi]
         s = start[g]
@@ -156,13 +203,18 @@ def tree_walk(start, count, first, nchild, lo, hi, groups, M, com, Q, hs, size,
             k = stack[sp]
             if M[k] == 0.0:
                 continue
+            gap2 = box_gap2(glo, ghi, lo[k], hi[k], period)
+            if short and gap2 > r_cut * r_cut:
+                continue
             hmax = max(hs[k], hg)
-            if _box_gap2(glo, ghi, lo[k], hi[k]) > hmax * hmax:
-                d2 = _point_box_dist2(com[k], glo, ghi)
+            if gap2 > hmax * hmax:
+                d2 = _point_box_dist2(_nearest(com[k], glo, ghi, period), glo, ghi)
                 if relative:
                     ok = G * M[k] * size[k] * size[k] <= alpha * amin * d2 * d2
                 else:
                     ok = size[k] * size[k] < th2 * d2
+                if short and size[k] > SHORT_NODE * r_s:
+                    ok = False          # the truncation factor varies too much across the node
                 if ok:
                     if n_nodes == nodes.shape[0]:
                         nodes = _grow(nodes)
@@ -192,9 +244,9 @@ def tree_walk(start, count, first, nchild, lo, hi, groups, M, com, Q, hs, size,
             ph = 0.0
             for t in range(n_nodes):
                 k = nodes[t]
-                dx = xi - com[k, 0]
-                dy = yi - com[k, 1]
-                dz = zi - com[k, 2]
+                dx = nearest_image(xi - com[k, 0], period[0])
+                dy = nearest_image(yi - com[k, 1], period[1])
+                dz = nearest_image(zi - com[k, 2], period[2])
                 r2 = dx * dx + dy * dy + dz * dz
                 rinv = 1.0 / np.sqrt(r2)
                 rinv2 = rinv * rinv
@@ -205,22 +257,33 @@ def tree_walk(start, count, first, nchild, lo, hi, groups, M, com, Q, hs, size,
                 qy = q[3] * dx + q[1] * dy + q[5] * dz
                 qz = q[4] * dx + q[5] * dy + q[2] * dz
                 rqr = dx * qx + dy * qy + dz * qz
-                f = -M[k] * r3 - 2.5 * rqr * r5 * rinv2
-                ax += f * dx + qx * r5
-                ay += f * dy + qy * r5
-                az += f * dz + qz * r5
-                ph -= M[k] * rinv + 0.5 * rqr * r5
+                ff = 1.0
+                fp = 1.0
+                if short:
+                    ff, fp = _short_factors(r2 * rinv, scale, table)
+                f = (-M[k] * r3 - 2.5 * rqr * r5 * rinv2) * ff
+                ax += f * dx + qx * r5 * ff
+                ay += f * dy + qy * r5 * ff
+                az += f * dz + qz * r5 * ff
+                ph -= (M[k] * rinv + 0.5 * rqr * r5) * fp
             n_pp = 0
             for t in range(n_leaves):
                 k = leaves[t]
                 for j in range(start[k], start[k] + count[k]):
                     if j == i:
                         continue
-                    dx = xi - pos[j, 0]
-                    dy = yi - pos[j, 1]
-                    dz = zi - pos[j, 2]
-                    r = np.sqrt(dx * dx + dy * dy + dz * dz)
+                    dx = nearest_image(xi - pos[j, 0], period[0])
+                    dy = nearest_image(yi - pos[j, 1], period[1])
+                    dz = nearest_image(zi - pos[j, 2], period[2])
+                    r2 = dx * dx + dy * dy + dz * dz
+                    if short and r2 >= r_cut2:
+                        continue
+                    r = np.sqrt(r2)
                     gg, pp = softened(r, max(soft[i], soft[j]))
+                    if short:
+                        ff, fp = _short_factors(r, scale, table)
+                        gg *= ff
+                        pp *= fp
                     ax -= mass[j] * gg * dx
                     ay -= mass[j] * gg * dy
                     az -= mass[j] * gg * dz
@@ -281,26 +344,39 @@ def direct_sum(pos, mass, soft, G=1.0, targets=None):
 
 
 def tree_accelerations(tree, pos, mass, soft, *, opening="bh", theta=0.7, err_tol_force=0.005,
-                       a_old=None, G=1.0, active=None, out=None):
-    """Gravity of particles in the tree's (Morton) order: (acc, pot, interactions) of the active
-    ones (default all; with `out` = (acc, pot, n) arrays, only their active rows are written)."""
+                       a_old=None, G=1.0, active=None, out=None, period=None, r_s=0.0,
+                       r_cut=0.0):
+    """Tree gravity of particles in the tree's (Morton) order: (acc, pot, interactions) of the
+    active ones (default all; with `out` = (acc, pot, n) arrays only their active rows are
+    written).  With `period` and r_s > 0: the short-range part of TreePM only."""
     if opening not in OPENINGS:
         raise ValueError(f"opening = {opening!r}: must be one of {OPENINGS}")
     n = len(pos)
     active = np.ones(n, np.bool_) if active is None else active
+    period = np.zeros(3) if period is None else np.asarray(period, dtype=np.float64)
     M, com, Q, hs, size = node_moments(tree.start, tree.count, tree.first_child, tree.n_child,
                                        tree.lo, tree.hi, pos, mass, soft)
     relative = opening == "relative"
     if relative and a_old is None:              # GADGET: the first force uses the BH criterion
         a_old = np.linalg.norm(tree_accelerations(tree, pos, mass, soft, theta=theta, G=G,
-                                                  active=active)[0], axis=1)
+                                                  active=active, period=period, r_s=r_s,
+                                                  r_cut=r_cut)[0], axis=1)
     a_mag = np.zeros(n) if a_old is None else np.ascontiguousarray(a_old, dtype=np.float64)
     acc, pot, n_inter = out if out is not None else (np.zeros((n, 3)), np.zeros(n),
                                                      np.zeros(n, np.int64))
     start, count, first, nchild, lo, hi, _, groups = treemod.walk_args(tree, active)
     tree_walk(start, count, first, nchild, lo, hi, groups, M, com, Q, hs, size, pos, mass, soft,
-              a_mag, active, relative, theta, err_tol_force, G, acc, pot, n_inter)
+              a_mag, active, relative, theta, err_tol_force, G, period, r_s, r_cut,
+              acc, pot, n_inter)
     return acc, pot, n_inter
+
+
+def periodic_mesh(n_particles):
+    """Default PM mesh: the power of two >= N^(1/3) (at least 16)."""
+    m = 16
+    while m ** 3 < n_particles:
+        m *= 2
+    return m
 
 
 class Gravity:
@@ -346,27 +422,42 @@ class Gravity:
             return np.sqrt(2.0 * eta * eps / a)
 
 
-def accelerations(pos, mass, softening, *, theta=0.7, G=1.0, opening="bh", err_tol_force=0.005,
-                  return_interactions=False):
-    """Softened gravitational accelerations and potentials of a particle set (open boundaries).
+def accelerations(pos, mass, softening, *, theta=0.7, G=1.0, box_size=None, opening="bh",
+                  err_tol_force=0.005, pm_mesh=None, return_interactions=False):
+    """Softened gravitational accelerations and potentials of a particle set.
 
     `softening`: spline-kernel support length per particle (or one number); the force is exactly
-    Newtonian beyond it.  Returns (acc[N, 3], pot[N]) in the input order (and the number of
-    interactions per particle if asked)."""
+    Newtonian beyond it.  `box_size` (a number: the side of a periodic cube [0, L)^3) switches on
+    periodic forces by TreePM: mesh of `pm_mesh`^3 cells (default `periodic_mesh(N)`) for the
+    long range, the tree for r < RCUT r_s, r_s = ASMTH L / pm_mesh; potentials then are those of
+    the periodic Green's function with zero mean (uniform neutralising background).
+    Returns (acc[N, 3], pot[N]) in the input order (and the interactions per particle if asked)."""
     pos = np.ascontiguousarray(pos, dtype=np.float64)
     n = len(pos)
     mass = np.ascontiguousarray(np.broadcast_to(np.asarray(mass, dtype=np.float64), (n,)))
     soft = np.ascontiguousarray(np.broadcast_to(np.asarray(softening, dtype=np.float64), (n,)))
     period = np.zeros(3)
+    r_s = r_cut = 0.0
+    if box_size is not None:
+        L = float(box_size)
+        pos = np.mod(pos, L)
+        period[:] = L
+        mesh = pm_mesh or periodic_mesh(n)
+        r_s, r_cut = default_split(L, mesh)
     order = treemod.sort_order(pos, period)
     p, m, h = pos[order], mass[order], soft[order]
     tree = treemod.build(p, h, period)
     acc_s, pot_s, n_s = tree_accelerations(tree, p, m, h, opening=opening, theta=theta,
-                                           err_tol_force=err_tol_force, G=G)
+                                           err_tol_force=err_tol_force, G=G, period=period,
+                                           r_s=r_s, r_cut=r_cut)
     acc = np.empty_like(acc_s)
     pot = np.empty_like(pot_s)
     acc[order] = acc_s
     pot[order] = pot_s
+    if box_size is not None:
+        a_long, p_long = pm_accelerations(pos, mass, L, mesh, r_s, G)
+        acc += a_long
+        pot += p_long
     if return_interactions:
         ni = np.empty_like(n_s)
         ni[order] = n_s

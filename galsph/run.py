@@ -83,8 +83,9 @@ def prepare(rundir: Path, overrides: dict | None = None) -> Setup:
                           f"radius {float(np.max(parts.h)):.3g} must stay below half the "
                           f"shortest periodic side)")
     if cfg.gravity["on"] and period.any():
-        raise ConfigError(f"{cfile}: [gravity] on = true: periodic gravity is not available yet; "
-                          "use [simulation] periodic = false")
+        raise ConfigError(f"{cfile}: [gravity] on = true: periodic gravity is not yet coupled "
+                          "to runs (galsph.gravity.accelerations has it); use [simulation] "
+                          "periodic = false")
     thermal = {k: parts.extra.pop(k) for k in ("u", "A") if k in parts.extra}
     if len(thermal) != 1:
         raise RuntimeError(f"IC generator {name!r} must set exactly one of extra['u'], extra['A']")

@@ -86,3 +86,48 @@ def test_quadrupole_node_far_field():
     err = np.linalg.norm(acc[-1] - ref[-1]) / np.linalg.norm(ref[-1])
     assert err < 0.1 * err_mono, (err, err_mono)
     assert abs(pot[-1] / pref[-1] - 1) < 1e-6
+
+
+# -- periodic (TreePM) ---------------------------------------------------------------------------
+
+def test_periodic_single_particle_matches_ewald():
+    from galsph.ewald import ewald_acc
+    rng = np.random.default_rng(1)
+    src = np.array([[0.3, 0.4, 0.5]])
+    d = rng.uniform(-0.5, 0.5, (4000, 3))
+    d = d[np.linalg.norm(d, axis=1) > 0.02]
+    pos = np.vstack([src, (src + d) % 1.0])
+    mass = np.concatenate([[1.0], np.full(len(d), 1e-12)])
+    acc, _ = gravity.accelerations(pos, mass, 1e-5, box_size=1.0, pm_mesh=64)
+    ref = ewald_acc(d, 1.0)
+    err = np.linalg.norm(acc[1:] - ref, axis=1) / np.linalg.norm(ref, axis=1)
+    assert np.median(err) < 1e-3 and np.percentile(err, 99) < 0.01, np.percentile(err, 99)
+
+
+def test_periodic_uniform_lattice_feels_no_force():
+    m = 16
+    g = (np.arange(m) + 0.5) / m
+    pos = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    mass = np.full(len(pos), 1.0 / len(pos))
+    acc, _ = gravity.accelerations(pos, mass, 0.01, box_size=1.0)
+    typical = mass[0] * m ** 2                      # G m / a^2, a the lattice spacing
+    assert np.max(np.abs(acc)) < 1e-6 * typical
+
+
+def test_periodic_clustered_forces_against_ewald_pair_sum():
+    from galsph.ewald import ewald_acc
+    rng = np.random.default_rng(8)
+    n = 400
+    pos = np.vstack([0.5 + 0.05 * rng.standard_normal((n // 2, 3)),
+                     rng.random((n - n // 2, 3))]) % 1.0
+    mass = rng.uniform(0.5, 1.5, n) / n
+    acc, _ = gravity.accelerations(pos, mass, 1e-3, box_size=1.0, theta=0.7, pm_mesh=32)
+    d = pos[:, None, :] - pos[None, :, :]
+    off = ~np.eye(n, dtype=bool)
+    pair = np.zeros((n, n, 3))
+    pair[off] = ewald_acc(d[off], 1.0)            # acceleration at x_i from unit mass at x_j
+    ref = np.sum(mass[None, :, None] * pair, axis=1)
+    err = np.linalg.norm(acc - ref, axis=1) / np.linalg.norm(ref, axis=1)
+    assert np.percentile(err, 99) < 0.02, np.percentile(err, 99)
+    net = np.linalg.norm(np.sum(mass[:, None] * acc, axis=0))
+    assert net < 1e-3 * np.sum(mass * np.linalg.norm(acc, axis=1))
