@@ -116,27 +116,19 @@ def _add_quadrupole(q, m, dx, dy, dz):
 
 
 @njit(cache=True, inline="always")
-def _point_box_dist2(c, lo, hi):
+def _point_box_dist2(c, lo, hi, period):
+    """Squared distance from point c (its periodic image nearest the box) to the box [lo, hi]."""
     d2 = 0.0
-    for a in range(3):
-        if c[a] < lo[a]:
-            d2 += (lo[a] - c[a]) ** 2
-        elif c[a] > hi[a]:
-            d2 += (c[a] - hi[a]) ** 2
-    return d2
-
-
-@njit(cache=True, inline="always")
-def _nearest(c, glo, ghi, period):
-    """The periodic image of point c nearest to the box [glo, ghi] (open axes: c itself)."""
-    out = np.empty(3)
     for a in range(3):
         x = c[a]
         L = period[a]
         if L > 0.0:
-            x -= L * np.floor((x - 0.5 * (glo[a] + ghi[a])) / L + 0.5)
-        out[a] = x
-    return out
+            x -= L * np.floor((x - 0.5 * (lo[a] + hi[a])) / L + 0.5)
+        if x < lo[a]:
+            d2 += (lo[a] - x) ** 2
+        elif x > hi[a]:
+            d2 += (x - hi[a]) ** 2
+    return d2
 
 
 SHORT_TABLE = 4096   # entries of the tabulated short-range factors over 0 <= r <= r_cut
@@ -162,6 +154,95 @@ def _short_factors(r, scale, table):
     w = u - k
     return (table[k, 0] + w * (table[k + 1, 0] - table[k, 0]),
             table[k, 1] + w * (table[k + 1, 1] - table[k, 1]))
+
+
+@njit(cache=True, inline="always")
+def _nodes_sum(nodes, n_nodes, xi, yi, zi, M, com, Q, short, period, scale, table):
+    """Monopole + quadrupole sum over the accepted nodes: (ax, ay, az, phi) / G; with `short`
+    (a compile-time constant at each call site) minimum image and TreePM factors."""
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    ph = 0.0
+    for t in range(n_nodes):
+        k = nodes[t]
+        dx = xi - com[k, 0]
+        dy = yi - com[k, 1]
+        dz = zi - com[k, 2]
+        if short:
+            dx = nearest_image(dx, period[0])
+            dy = nearest_image(dy, period[1])
+            dz = nearest_image(dz, period[2])
+        r2 = dx * dx + dy * dy + dz * dz
+        rinv = 1.0 / np.sqrt(r2)
+        rinv2 = rinv * rinv
+        r3 = rinv * rinv2
+        r5 = r3 * rinv2
+        q = Q[k]
+        qx = q[0] * dx + q[3] * dy + q[4] * dz
+        qy = q[3] * dx + q[1] * dy + q[5] * dz
+        qz = q[4] * dx + q[5] * dy + q[2] * dz
+        rqr = dx * qx + dy * qy + dz * qz
+        ff = 1.0
+        fp = 1.0
+        if short:
+            ff, fp = _short_factors(r2 * rinv, scale, table)
+        f = (-M[k] * r3 - 2.5 * rqr * r5 * rinv2) * ff
+        ax += f * dx + qx * r5 * ff
+        ay += f * dy + qy * r5 * ff
+        az += f * dz + qz * r5 * ff
+        ph -= (M[k] * rinv + 0.5 * rqr * r5) * fp
+    return ax, ay, az, ph
+
+
+@njit(cache=True, inline="always")
+def _leaf_open(j0, j1, i, xi, yi, zi, pos, mass, soft):
+    """Softened Newtonian sum over particles j0..j1-1 (j != i): (ax, ay, az, phi) / G."""
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    ph = 0.0
+    for j in range(j0, j1):
+        if j == i:
+            continue
+        dx = xi - pos[j, 0]
+        dy = yi - pos[j, 1]
+        dz = zi - pos[j, 2]
+        r = np.sqrt(dx * dx + dy * dy + dz * dz)
+        gg, pp = softened(r, max(soft[i], soft[j]))
+        ax -= mass[j] * gg * dx
+        ay -= mass[j] * gg * dy
+        az -= mass[j] * gg * dz
+        ph += mass[j] * pp
+    return ax, ay, az, ph
+
+
+@njit(cache=True, inline="always")
+def _leaf_short(j0, j1, i, xi, yi, zi, pos, mass, soft, period, r_cut2, scale, table):
+    """The same with minimum image, the TreePM short-range factors and the cut at r_cut."""
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    ph = 0.0
+    for j in range(j0, j1):
+        if j == i:
+            continue
+        dx = nearest_image(xi - pos[j, 0], period[0])
+        dy = nearest_image(yi - pos[j, 1], period[1])
+        dz = nearest_image(zi - pos[j, 2], period[2])
+        r2 = dx * dx + dy * dy + dz * dz
+        if r2 >= r_cut2:
+            continue
+        r = np.sqrt(r2)
+        gg, pp = softened(r, max(soft[i], soft[j]))
+        ff, fp = _short_factors(r, scale, table)
+        gg *= ff
+        pp *= fp
+        ax -= mass[j] * gg * dx
+        ay -= mass[j] * gg * dy
+        az -= mass[j] * gg * dz
+        ph += mass[j] * pp
+    return ax, ay, az, ph
 
 
 @njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
@@ -208,7 +289,7 @@ def tree_walk(start, count, first, nchild, lo, hi, groups, M, com, Q, hs, size,
                 continue
             hmax = max(hs[k], hg)
             if gap2 > hmax * hmax:
-                d2 = _point_box_dist2(_nearest(com[k], glo, ghi, period), glo, ghi)
+                d2 = _point_box_dist2(com[k], glo, ghi, period)
                 if relative:
                     ok = G * M[k] * size[k] * size[k] <= alpha * amin * d2 * d2
                 else:
@@ -238,56 +319,25 @@ def tree_walk(start, count, first, nchild, lo, hi, groups, M, com, Q, hs, size,
             xi = pos[i, 0]
             yi = pos[i, 1]
             zi = pos[i, 2]
-            ax = 0.0
-            ay = 0.0
-            az = 0.0
-            ph = 0.0
-            for t in range(n_nodes):
-                k = nodes[t]
-                dx = nearest_image(xi - com[k, 0], period[0])
-                dy = nearest_image(yi - com[k, 1], period[1])
-                dz = nearest_image(zi - com[k, 2], period[2])
-                r2 = dx * dx + dy * dy + dz * dz
-                rinv = 1.0 / np.sqrt(r2)
-                rinv2 = rinv * rinv
-                r3 = rinv * rinv2
-                r5 = r3 * rinv2
-                q = Q[k]
-                qx = q[0] * dx + q[3] * dy + q[4] * dz
-                qy = q[3] * dx + q[1] * dy + q[5] * dz
-                qz = q[4] * dx + q[5] * dy + q[2] * dz
-                rqr = dx * qx + dy * qy + dz * qz
-                ff = 1.0
-                fp = 1.0
-                if short:
-                    ff, fp = _short_factors(r2 * rinv, scale, table)
-                f = (-M[k] * r3 - 2.5 * rqr * r5 * rinv2) * ff
-                ax += f * dx + qx * r5 * ff
-                ay += f * dy + qy * r5 * ff
-                az += f * dz + qz * r5 * ff
-                ph -= (M[k] * rinv + 0.5 * rqr * r5) * fp
+            if short:
+                ax, ay, az, ph = _nodes_sum(nodes, n_nodes, xi, yi, zi, M, com, Q, True, period,
+                                            scale, table)
+            else:
+                ax, ay, az, ph = _nodes_sum(nodes, n_nodes, xi, yi, zi, M, com, Q, False, period,
+                                            scale, table)
             n_pp = 0
             for t in range(n_leaves):
                 k = leaves[t]
-                for j in range(start[k], start[k] + count[k]):
-                    if j == i:
-                        continue
-                    dx = nearest_image(xi - pos[j, 0], period[0])
-                    dy = nearest_image(yi - pos[j, 1], period[1])
-                    dz = nearest_image(zi - pos[j, 2], period[2])
-                    r2 = dx * dx + dy * dy + dz * dz
-                    if short and r2 >= r_cut2:
-                        continue
-                    r = np.sqrt(r2)
-                    gg, pp = softened(r, max(soft[i], soft[j]))
-                    if short:
-                        ff, fp = _short_factors(r, scale, table)
-                        gg *= ff
-                        pp *= fp
-                    ax -= mass[j] * gg * dx
-                    ay -= mass[j] * gg * dy
-                    az -= mass[j] * gg * dz
-                    ph += mass[j] * pp
+                if short:
+                    bx, by, bz, bp = _leaf_short(start[k], start[k] + count[k], i, xi, yi, zi,
+                                                 pos, mass, soft, period, r_cut2, scale, table)
+                else:
+                    bx, by, bz, bp = _leaf_open(start[k], start[k] + count[k], i, xi, yi, zi,
+                                                pos, mass, soft)
+                ax += bx
+                ay += by
+                az += bz
+                ph += bp
                 n_pp += count[k]
             acc[i, 0] = G * ax
             acc[i, 1] = G * ay
