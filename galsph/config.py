@@ -109,6 +109,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "opening": Key("str", "bh", choices=("bh", "relative")),
         "theta": _num(0.0, 2.0, default=0.7, excl=True),
         "err_tol_force": _num(0.0, 1.0, default=0.005, excl=True),
+        "pm_mesh": _num(0, 4096, default=0, kind="int",
+                        help="TreePM mesh cells per side in periodic boxes (0 = the power of "
+                             "two >= N^(1/3), at least 16)"),
         "softening": Key("table", {"gas": 0.0, "dm": 0.0, "stars": 0.0},
                          table={"gas": _num(0.0, default=0.0), "dm": _num(0.0, default=0.0),
                                 "stars": _num(0.0, default=0.0)},

@@ -432,11 +432,14 @@ def periodic_mesh(n_particles):
 class Gravity:
     """Self-gravity of a run: the `[gravity]` settings, softening per particle type."""
 
-    def __init__(self, G, opening="bh", theta=0.7, err_tol_force=0.005, softening=None):
+    def __init__(self, G, opening="bh", theta=0.7, err_tol_force=0.005, softening=None,
+                 box_size=0.0, pm_mesh=0):
         self.G = G
         self.opening = opening
         self.theta = theta
         self.err_tol_force = err_tol_force
+        self.box_size = box_size          # > 0: periodic cube, TreePM
+        self.pm_mesh = pm_mesh            # 0: periodic_mesh(N)
         soft = dict(softening or {})
         # support length per particle type 0..5 (gas, dm, disk, bulge, stars, bh)
         self.by_type = np.array([soft.get("gas", 0.0), soft.get("dm", 0.0), soft.get("dm", 0.0),
@@ -452,10 +455,20 @@ class Gravity:
         if a_old is not None and not np.any(a_old[active]):
             a_old = None                        # first force: BH criterion
         n = np.zeros(parts.n, np.int64)
+        L = self.box_size
+        period = np.full(3, L) if L > 0 else np.zeros(3)
+        mesh = (self.pm_mesh or periodic_mesh(parts.n)) if L > 0 else 0
+        r_s, r_cut = default_split(L, mesh) if L > 0 else (0.0, 0.0)
         tree_accelerations(tree, parts.pos, parts.mass, self.softening(parts),
                            opening=self.opening, theta=self.theta,
                            err_tol_force=self.err_tol_force, a_old=a_old, G=self.G,
-                           active=active, out=(acc, pot, n))
+                           active=active, out=(acc, pot, n), period=period, r_s=r_s,
+                           r_cut=r_cut)
+        if L > 0:                         # long range on the mesh, from all particles
+            a_long, p_long = pm_accelerations(parts.pos, parts.mass, L, mesh, r_s, self.G)
+            ia = np.flatnonzero(active)
+            acc[ia] += a_long[ia]
+            pot[ia] += p_long[ia]
 
     def potential_energy(self, parts, tree):
         """W = 1/2 sum_i m_i phi_i over all particles (a full walk)."""

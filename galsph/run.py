@@ -82,10 +82,10 @@ def prepare(rundir: Path, overrides: dict | None = None) -> Setup:
                           f"too small for [hydro] n_ngb = {n_ngb:g} at this resolution (support "
                           f"radius {float(np.max(parts.h)):.3g} must stay below half the "
                           f"shortest periodic side)")
-    if cfg.gravity["on"] and period.any():
-        raise ConfigError(f"{cfile}: [gravity] on = true: periodic gravity is not yet coupled "
-                          "to runs (galsph.gravity.accelerations has it); use [simulation] "
-                          "periodic = false")
+    if cfg.gravity["on"] and period.any() and not (dim == 3 and np.all(box == box[0])):
+        raise ConfigError(f"{cfile}: [simulation] box_size = {cfgmod._toml_repr(sim['box_size'])}: "
+                          "periodic gravity needs a cube in 3D (TreePM mesh); use periodic = "
+                          "false for other boxes")
     thermal = {k: parts.extra.pop(k) for k in ("u", "A") if k in parts.extra}
     if len(thermal) != 1:
         raise RuntimeError(f"IC generator {name!r} must set exactly one of extra['u'], extra['A']")
@@ -155,8 +155,9 @@ class Run:
         if not g["on"]:
             return None
         from .gravity import Gravity
+        L = float(self.setup.period[0])
         return Gravity(self.grav_const(), g["opening"], g["theta"], g["err_tol_force"],
-                       dict(g["softening"]))
+                       dict(g["softening"]), box_size=L, pm_mesh=g["pm_mesh"])
 
     def say(self, msg):
         self.log.write(f"[{wallclock.strftime('%H:%M:%S')}] {msg}\n")

@@ -131,3 +131,44 @@ def test_periodic_clustered_forces_against_ewald_pair_sum():
     assert np.percentile(err, 99) < 0.02, np.percentile(err, 99)
     net = np.linalg.norm(np.sum(mass[:, None] * acc, axis=0))
     assert net < 1e-3 * np.sum(mass * np.linalg.norm(acc, axis=1))
+
+
+def _jeans_quarter_period(G, m=12, amp=1e-3):
+    """Zero crossing of the x-velocity mode sin(2 pi x) of a uniform periodic gas (rho = P = 1,
+    gamma = 5/3) started with v_x = amp sin(2 pi x): at pi / (2 omega), omega^2 = c^2 k^2 - 4 pi G rho."""
+    from galsph.hydro import Hydro, HydroParams
+    from galsph.ics.lattice import lattice
+    from galsph.integrator import Integrator
+    from galsph.particles import Particles
+    pos = lattice([0, 0, 0], [1, 1, 1], [m, m, m], "bcc")
+    n = len(pos)
+    vel = np.zeros((n, 3))
+    vel[:, 0] = amp * np.sin(2 * np.pi * pos[:, 0])
+    p = Particles.gas(pos, vel, np.full(n, 1.0 / n), h=np.full(n, 2.0 / m))
+    period = np.ones(3)
+    hydro = Hydro(HydroParams(dim=3, n_ngb=48.0, viscosity="monaghan-balsara", alpha=0.0), period)
+    grav = gravity.Gravity(G, softening={"gas": 0.05}, box_size=1.0) if G > 0 else None
+    it = Integrator(p, hydro, period, courant=0.1, dt_max=0.005, dt_min=0.0, t_begin=0.0,
+                    gravity=grav)
+    it.start(A=np.full(n, 1.0))
+    mode = lambda: 2 * np.mean(p.vel[:, 0] * np.sin(2 * np.pi * p.pos[:, 0]))
+    ts, modes = [0.0], [mode()]
+    while it.t < 0.4 and modes[-1] > 0:
+        it.step(0.4)
+        ts.append(it.t)
+        modes.append(mode())
+    k = int(np.nonzero(np.asarray(modes) <= 0)[0][0])
+    return ts[k - 1] + (ts[k] - ts[k - 1]) * modes[k - 1] / (modes[k - 1] - modes[k]), it
+
+
+def test_jeans_oscillation_frequency_with_periodic_gravity():
+    ck2 = 5.0 / 3.0 * (2 * np.pi) ** 2
+    G = 0.5 * ck2 / (4 * np.pi)                    # 4 pi G rho = c^2 k^2 / 2
+    t0, _ = _jeans_quarter_period(0.0)
+    tg, it = _jeans_quarter_period(G)
+    assert t0 == pytest.approx(np.pi / (2 * np.sqrt(ck2)), rel=0.05), t0    # SPH sound speed
+    # gravity against the measured hydro frequency: omega_g^2 = omega_0^2 - 4 pi G rho
+    w0 = np.pi / (2 * t0)
+    assert tg == pytest.approx(np.pi / (2 * np.sqrt(w0 ** 2 - 0.5 * ck2)), rel=0.03), (tg, t0)
+    e0 = it.energies()
+    assert e0[2] < 0                                # the potential energy is there

@@ -171,3 +171,14 @@ def test_evrard_collapse_conserves_energy(tmp_path, scheme):
     assert hdr["GravConst"] == 1.0
     w0 = -2.0 / 3.0                                    # -2/3 G M^2 / R for rho ~ 1/r
     assert e["potential"][0] == pytest.approx(w0, rel=0.03)
+
+
+def test_periodic_gravity_needs_a_cube(tmp_path):
+    run = _copy("sod_1d", tmp_path)
+    args = [sys.executable, "-m", "galsph", "run", str(run), "--quiet", "--set", "gravity.on=true",
+            "--set", "gravity.softening={ gas = 0.01 }"]
+    res = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2, res.stderr
+    assert "periodic gravity needs a cube in 3D" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert not (run / "output").exists()
