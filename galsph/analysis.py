@@ -1,7 +1,7 @@
 """Analysis helpers: yt loading with the file's own units, and comparisons with exact solutions.
 
 The run-directory scripts (`runs/<problem>/analyse.py`) call `riemann_report`, `sedov_report` or
-`noh_report` or `evrard_report`,
+`noh_report`, `evrard_report` or `equilibrium_report`,
 which read the last snapshot of every output directory of the run (one per scheme), print the
 metric and write a PNG profile plot beside the config.
 """
@@ -337,3 +337,61 @@ def evrard_report(rundir, png="profile.png"):
     plt.close(fig)
     print(f"plot written to {rundir / png}")
     return out
+
+
+# -- collisionless equilibrium -----------------------------------------------------------------
+
+LAGRANGE_FRACTIONS = (0.1, 0.25, 0.5, 0.75, 0.9)
+
+
+def lagrangian_radii(parts, fractions=LAGRANGE_FRACTIONS):
+    """Radii about the centre of mass enclosing the given mass fractions."""
+    c = np.sum(parts.mass[:, None] * parts.pos, axis=0) / parts.mass.sum()
+    r = np.sqrt(np.sum((parts.pos - c) ** 2, axis=1))
+    order = np.argsort(r)
+    cum = np.cumsum(parts.mass[order]) / parts.mass.sum()
+    return np.array([r[order][np.searchsorted(cum, f)] for f in fractions])
+
+
+def equilibrium_report(rundir, png="profile.png"):
+    """Lagrangian radii of every snapshot relative to the first, and E(t)/E(0); writes a PNG."""
+    rundir = Path(rundir)
+    out_dir = rundir / "output"
+    snaps = sorted(out_dir.glob("snapshot_[0-9][0-9][0-9].hdf5"))
+    if not snaps:
+        raise SystemExit(f"{rundir}: no snapshots found; run `galsph run {rundir}` first")
+    times, radii = [], []
+    for snap in snaps:
+        parts, hdr = read_snapshot(snap)
+        times.append(hdr["Time"])
+        radii.append(lagrangian_radii(parts))
+    radii = np.array(radii)
+    rel = radii / radii[0] - 1.0
+    e = np.genfromtxt(out_dir / "energy.csv", delimiter=",", names=True)
+    dE = float(np.max(np.abs(e["total"] / e["total"][0] - 1.0)))
+    print(f"{out_dir}: N = {parts.n}, t = 0 .. {times[-1]:g}: largest Lagrangian-radius change "
+          f"{100 * np.max(np.abs(rel)):.2f} % (mass fractions {LAGRANGE_FRACTIONS}), "
+          f"max |E/E0 - 1| = {dE:.2e}, virial ratio 2K/|W| at the end "
+          f"{2 * e['kinetic'][-1] / abs(e['potential'][-1]):.3f}")
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for k, f in enumerate(LAGRANGE_FRACTIONS):
+        ax1.plot(times, radii[:, k], "o-", label=f"{int(100 * f)} % of the mass")
+    ax1.set_yscale("log")
+    ax1.set_xlabel("t")
+    ax1.set_ylabel("Lagrangian radius")
+    ax1.legend(fontsize=8)
+    ax1.grid(alpha=0.3)
+    ax2.plot(e["time"], e["total"] / e["total"][0], "k-")
+    ax2.set_ylim(0.995, 1.005)
+    ax2.set_xlabel("t")
+    ax2.set_ylabel(r"$E/E_0$")
+    ax2.grid(alpha=0.3)
+    fig.suptitle(f"Collisionless equilibrium, N = {parts.n}")
+    fig.tight_layout()
+    fig.savefig(rundir / png, dpi=120)
+    plt.close(fig)
+    print(f"plot written to {rundir / png}")
+    return {"max_radius_change": float(np.max(np.abs(rel))), "max_dE": dE}

@@ -111,11 +111,15 @@ class Integrator:
 
     # -- timestep choice -------------------------------------------------------------------------
     def _wanted_dt(self, sel):
-        """The criteria: 2 C H / v_sig, the source terms' constraints (per particle of sel)."""
+        """The criteria: 2 C H / v_sig (gas), sqrt(2 eta eps/|a|) (gravity), the source terms'
+        constraints (per particle of sel; inf where none applies, then dt_max decides)."""
         p = self.parts
-        dt = self.hydro.courant_dt(p, self.courant, sel)
+        idx = np.flatnonzero(sel) if sel.dtype == np.bool_ else sel
+        dt = np.full(len(idx), np.inf)
+        g = p.ptype[idx] == 0
+        dt[g] = self.hydro.courant_dt(p, self.courant, idx[g])
         if self.gravity is not None:
-            dt = np.minimum(dt, self.gravity.timestep(p, self.eta_grav, p.acc)[sel])
+            dt = np.minimum(dt, self.gravity.timestep(p, self.eta_grav, p.acc)[idx])
         for src in self.sources:
             c = src.timestep(p, self)
             if c is not None:
@@ -141,21 +145,21 @@ class Integrator:
     def _begin_segment(self, t_end):
         """New timeline from the (synchronised) current time to t_end; bins and opening kicks."""
         p = self.parts
-        gas = self.gas
+        everyone = np.ones(p.n, np.bool_)
         old = self.timeline
-        dt = self._wanted_dt(gas)
+        dt = self._wanted_dt(everyone)
         if old is not None:                     # grow by at most 2x across segments too
-            dt = np.minimum(dt, 2.0 * old.dt(p.time_bin[gas]))
+            dt = np.minimum(dt, 2.0 * old.dt(p.time_bin))
         self.timeline = ts.Timeline(self.t, t_end)
         self.ti = 0
-        b = self._bins(dt, gas)
+        b = self._bins(dt, everyone)
         if not self.individual:
             b[:] = b.max()
-        p.time_bin[gas] = b
+        p.time_bin[:] = b
         if self.individual and self.limiter:
-            self._limit_all(gas)
-        p.ti_begin[gas] = 0
-        self._open_kick(gas)
+            self._limit_all(self.gas)
+        p.ti_begin[:] = 0
+        self._open_kick(everyone)
 
     def _limit_all(self, sel):
         """Raise bins until no particle is more than LIMITER_DELTA bins above a neighbour: one
@@ -165,14 +169,14 @@ class Integrator:
         todo = sel
         for _ in range(64):
             ts.neighbour_max_bin(*treemod.walk_args(self.tree, todo), p.pos, p.h, p.time_bin,
-                                 todo, self.period, mb)
+                                 todo, self.period, self.gas, mb)
             raised = todo & (p.time_bin < mb - ts.LIMITER_DELTA)
             if not np.any(raised):
                 return
             p.time_bin[raised] = mb[raised] - ts.LIMITER_DELTA
             todo = np.zeros(p.n, np.bool_)        # neighbours now too far below a raised one
             ts.flag_wakeups(*treemod.walk_args(self.tree, raised), p.pos, p.h, p.time_bin,
-                            raised, self.period, todo, raised)
+                            raised, self.period, self.gas, todo, raised)
             todo &= sel
 
     def _new_bins(self, active):
@@ -197,13 +201,13 @@ class Integrator:
         if not np.any(sources):
             return wake
         ts.flag_wakeups(*treemod.walk_args(self.tree, sources), p.pos, p.h, p.time_bin,
-                        active, self.period, wake, sources)
+                        active, self.period, self.gas, wake, sources)
         wake &= self.gas & ~active
         if not np.any(wake):
             return wake
         mb = np.zeros(p.n, np.int64)
         ts.neighbour_max_bin(*treemod.walk_args(self.tree, wake), p.pos, p.h, p.time_bin, wake,
-                             self.period, mb)
+                             self.period, self.gas, mb)
         old_bin = p.time_bin[wake].astype(np.int64)
         b = ts.align_to(np.maximum(mb[wake] - ts.LIMITER_DELTA, old_bin + 1), self.ti)
         # replace the opening kick a dt_old/2 by the kick from t_0 to now
@@ -256,23 +260,24 @@ class Integrator:
                                    f"{self.timeline.t_end} is complete")
             self._begin_segment(t_stop)
         tl = self.timeline
-        gas = self.gas
         ti_end = p.ti_begin + ts.dti(p.time_bin)
-        ti_next = int(ti_end[gas].min())
+        ti_next = int(ti_end.min())
         t_next = tl.time(ti_next)
         dt = t_next - self.t
-        active = gas & (ti_end == ti_next)
+        active = ti_end == ti_next
         n_active = int(active.sum())
-        self._drift(t_next, gas & ~active)
+        self._drift(t_next, self.gas & ~active)
         self.t = t_next
         self.ti = ti_next
-        self._update_tree(n_active, gas.sum())
-        active = gas & (p.ti_begin + ts.dti(p.time_bin) == ti_next)       # in the new order
+        self._update_tree(n_active, p.n)
+        active = p.ti_begin + ts.dti(p.time_bin) == ti_next       # in the new order
+        gas = self.gas
+        active_gas = active & gas
         bins_active = np.bincount(p.time_bin[active], minlength=1)
         step_dt = tl.dt(p.time_bin)
-        self.hydro.density(p, self.tree, active, dt=step_dt)
+        self.hydro.density(p, self.tree, active_gas, dt=step_dt)
         treemod.refit_hmax(self.tree, p.h)
-        self.hydro.force(p, self.tree, active)
+        self.hydro.force(p, self.tree, active_gas)
         self._gravity(active)
         for src in self.sources:
             src.apply(p, active, step_dt, self)
@@ -283,7 +288,7 @@ class Integrator:
         if ti_next < ts.TICKS:
             self._new_bins(ia)
             if self.individual and self.limiter:
-                woken = self._wake(active)
+                woken = self._wake(active_gas)
                 n_woken = int(woken.sum())
                 kicked = np.flatnonzero(active | woken)
             self._open_kick(kicked)
@@ -300,11 +305,12 @@ class Integrator:
         p = self.parts
         self.gravity.accelerations(p, self.tree, active, p.acc_grav, p.pot)
         ia = np.flatnonzero(active)
+        p.acc[ia[p.ptype[ia] != 0]] = 0.0       # collisionless: no hydro part
         p.acc[ia] += p.acc_grav[ia]
 
-    def _update_tree(self, n_active, n_gas):
+    def _update_tree(self, n_active, n):
         self.active_since_build += n_active
-        if self.tree is None or self.active_since_build >= self.rebuild_fraction * n_gas:
+        if self.tree is None or self.active_since_build >= self.rebuild_fraction * n:
             self._sort_and_build()
             self.active_since_build = 0
         else:

@@ -88,8 +88,9 @@ def align_to(bins, ti_now):
 
 
 @njit(cache=True)
-def _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g, pos, h, select, period):
-    """Symmetric neighbour candidates of the selected particles of group g (nc = 0 if none)."""
+def _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g, pos, h, select, period,
+                      gas):
+    """Symmetric gas neighbour candidates of the selected particles of group g (nc = 0 if none)."""
     radius = 0.0
     for i in range(tstart[g], tstart[g] + tcount[g]):
         if select[i]:
@@ -99,19 +100,19 @@ def _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g, pos, h,
     if radius == 0.0:
         return cj, cx, 0, True
     return collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g, radius, True,
-                              period, pos, h, cj, cx)
+                              period, pos, h, cj, cx, gas)
 
 
 @njit(cache=True, parallel=True)
 def neighbour_max_bin(tstart, tcount, first, nchild, tlo, thi, thmax, groups, pos, h, bins,
-                      select, period, out):
+                      select, period, gas, out):
     """out_i = max_j bins_j over neighbours r_ij < max(H_i, H_j), j != i, for selected i."""
     for gi in prange(groups.shape[0]):
         g = groups[gi]
         s = tstart[g]
         e = s + tcount[g]
         cj, cx, nc, exact = _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g,
-                                              pos, h, select, period)
+                                              pos, h, select, period, gas)
         for i in range(s, e):
             if not select[i]:
                 continue
@@ -127,7 +128,7 @@ def neighbour_max_bin(tstart, tcount, first, nchild, tlo, thi, thmax, groups, po
 
 @njit(cache=True, parallel=True)
 def flag_wakeups(tstart, tcount, first, nchild, tlo, thi, thmax, groups, pos, h, bins, active,
-                 period, wake, sources):
+                 period, gas, wake, sources):
     """wake_j = True for inactive j with bins_j < bins_i - LIMITER_DELTA next to a source i
     (sources: active particles, or the subset that can have such neighbours).
 
@@ -137,7 +138,7 @@ def flag_wakeups(tstart, tcount, first, nchild, tlo, thi, thmax, groups, pos, h,
         s = tstart[g]
         e = s + tcount[g]
         cj, cx, nc, exact = _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g,
-                                              pos, h, sources, period)
+                                              pos, h, sources, period, gas)
         for i in range(s, e):
             if not sources[i]:
                 continue

@@ -329,13 +329,14 @@ def gather_ranges(tree_start, tree_count, first, nchild, tlo, thi, thmax,
 
 @njit(cache=True)
 def collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, node, radius, symmetric,
-                       period, pos, h, cj, cx):
+                       period, pos, h, cj, cx, only):
     """Candidate neighbours of the particles of `node`, copied into contiguous buffers.
 
     cj[k] is the particle index and cx[0:3, k] its position shifted to the periodic image
     nearest the node, cx[3, k] its support radius (rows are contiguous so scans vectorise).  Returns (cj, cx, n, exact); exact is False
     when one shift per leaf is not the minimum image for every pair (tiny periodic boxes), and
-    the caller then applies `nearest_image` per pair.  Buffers grow when too small.
+    the caller then applies `nearest_image` per pair.  Only particles with only[j] are taken
+    (the gas, for the hydro passes).  Buffers grow when too small.
     """
     ranges = np.empty((64, 3), np.int64)
     shifts = np.empty((64, 4))
@@ -362,8 +363,8 @@ def collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, node, rad
             cx[1, k] = pos[j, 1] + sy
             cx[2, k] = pos[j, 2] + sz
             cx[3, k] = h[j]
-            k += 1
-    return cj, cx, total, exact
+            k += only[j]
+    return cj, cx, k, exact
 
 
 @njit(cache=True, inline="always")
@@ -390,7 +391,8 @@ def _neighbours_of_group(tstart, tcount, first, nchild, tlo, thi, thmax, g, pos,
     cj = np.empty(256, np.int64)
     cx = np.empty((4, 256))
     cj, cx, nc, exact = collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g,
-                                           radius, symmetric, period, pos, h, cj, cx)
+                                           radius, symmetric, period, pos, h, cj, cx,
+                                           np.ones(pos.shape[0], np.bool_))
     for i in range(s, e):
         c = offsets[i] if fill else 0
         for k in range(nc):

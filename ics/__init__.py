@@ -12,4 +12,5 @@ PROBLEMS = {
     "sedov": (shocks.SEDOV_SCHEMA, shocks.make_sedov),
     "noh": (shocks.NOH_SCHEMA, shocks.make_noh),
     "evrard": (spheres.EVRARD_SCHEMA, spheres.make_evrard),
+    "plummer": (spheres.PLUMMER_SCHEMA, spheres.make_plummer),
 }

@@ -18,6 +18,16 @@ from galsph.particles import Particles
 
 from .lattice import lattice
 
+PLUMMER_SCHEMA = {
+    "problem": Key("str", "plummer"),
+    "n": Key("int", 10000, min=10, max=100000000),
+    "a": Key("float", 1.0, min=0.0, exclusive_min=True, help="scale radius"),
+    "M": Key("float", 1.0, min=0.0, exclusive_min=True),
+    "G": Key("float", 1.0, min=0.0, exclusive_min=True,
+             help="the G the velocities are drawn for (use the run's [gravity] G)"),
+    "r_max": Key("float", 20.0, min=0.0, exclusive_min=True, help="truncation radius / a"),
+}
+
 EVRARD_SCHEMA = {
     "problem": Key("str", "evrard"),
     "n": Key("int", 100000, min=100, max=100000000, help="about this many particles"),
@@ -82,4 +92,18 @@ def make_evrard(params, ctx) -> Particles:
     h = (ctx["n_ngb"] * m / (kernels.kappa(3) * rho)) ** (1.0 / 3.0)
     parts = Particles.gas(pos, np.zeros((n, 3)), np.full(n, m), h=h)
     parts.extra["u"] = np.full(n, params["u"])
+    return parts
+
+
+def make_plummer(params, ctx) -> Particles:
+    """Plummer sphere of collisionless (dark-matter, type 1) particles in equilibrium, centred in
+    the box."""
+    from galsph.particles import DM
+    a = params["a"]
+    pos, vel, mass = plummer(params["n"], a=a, M=params["M"], G=params["G"],
+                             r_max=params["r_max"] * a, seed=int(ctx.get("seed", 1)))
+    pos += 0.5 * ctx["box"]
+    parts = Particles.gas(pos, vel, mass)
+    parts.ptype[:] = DM
+    parts.extra["A"] = np.zeros(len(pos))
     return parts

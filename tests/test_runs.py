@@ -182,3 +182,17 @@ def test_periodic_gravity_needs_a_cube(tmp_path):
     assert "periodic gravity needs a cube in 3D" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
     assert not (run / "output").exists()
+
+
+def test_plummer_sphere_of_collisionless_particles_stays_in_equilibrium(tmp_path):
+    from galsph.analysis import lagrangian_radii
+    run = _copy("plummer", tmp_path)
+    _run(run, "ics.n=3000", "simulation.t_end=5.0", "output.times=[]")
+    p0, _ = read_snapshot(run / "output" / "snapshot_000.hdf5")
+    p1, hdr = read_snapshot(run / "output" / "snapshot_001.hdf5")
+    assert np.all(p1.ptype == 1) and hdr["NumPart_ThisFile"][1] == 3000
+    r0, r1 = lagrangian_radii(p0), lagrangian_radii(p1)
+    assert np.max(np.abs(r1 / r0 - 1)) < 0.08, r1 / r0
+    e = _energy(run / "output")
+    assert np.max(np.abs(e["total"] / e["total"][0] - 1)) < 5e-3
+    assert e["total"][0] == pytest.approx(-3 * np.pi / 64, rel=0.03)   # Plummer: -3 pi G M^2/(64 a)

@@ -60,12 +60,12 @@ def test_limiter_neighbour_loops_equal_brute_force(periodic):
     targs = (t.start, t.count, t.first_child, t.n_child, t.lo, t.hi, t.hmax, t.groups)
     expect, ngb = _brute_ngb_max_bin(pos, h, bins, period)
     out = np.zeros(n, np.int64)
-    ts.neighbour_max_bin(*targs, pos, h, bins, np.ones(n, bool), period, out)
+    ts.neighbour_max_bin(*targs, pos, h, bins, np.ones(n, bool), period, np.ones(n, bool), out)
     np.testing.assert_array_equal(out, expect)
     active = rng.random(n) < 0.2
     wake = np.zeros(n, bool)
     sources = active & (rng.random(n) < 0.5)
-    ts.flag_wakeups(*targs, pos, h, bins, active, period, wake, sources)
+    ts.flag_wakeups(*targs, pos, h, bins, active, period, np.ones(n, bool), wake, sources)
     want = np.zeros(n, bool)
     for i in np.nonzero(sources)[0]:
         want |= ngb[i] & ~active & (bins < bins[i] - ts.LIMITER_DELTA)

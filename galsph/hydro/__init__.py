@@ -113,7 +113,7 @@ class Hydro:
                          parts.h, active, self.period, p.dim, self.kid, self.sigma, self.kappa,
                          p.n_ngb, tol, p.h_min, self.h_max, p.h_max_iterations,
                          s.n, s.dn_dH, s.rho, s.y, s.dy_dH, s.grad, s.status,
-                         p.viscosity == "cullen-dehnen")
+                         p.viscosity == "cullen-dehnen", parts.ptype == 0)
         user_cap = self.h_max < self.h_periodic
         if user_cap:
             # a user cap: accept H = h_max, without grad-h term for those particles
@@ -154,12 +154,13 @@ class Hydro:
         s = self.sums
         x = self.x_density
         Z = self.scheme.coupling_weights(x, s.y, p.gamma)
-        Q = x * parts.P_bar / s.y ** 2
+        with np.errstate(invalid="ignore", divide="ignore"):   # 0/0 for non-gas, never read
+            Q = x * parts.P_bar / s.y ** 2
         force_pass(*walk_args(tree, active), parts.pos, parts.vel, parts.mass, parts.h, x, Q,
                    self.F, parts.rho, parts.c, self.alpha_eff, parts.div_v,
                    parts.time_bin, Z, active, self.period, p.dim, self.kid, self.sigma,
                    parts.acc, self.du_visc, parts.v_sig, self.R, self.max_ngb_bin,
-                   self.min_inactive_bin, self.S)
+                   self.min_inactive_bin, self.S, parts.ptype == 0)
         a = np.flatnonzero(active)
         parts.dAdt[a] = self.scheme.entropy_rate(self.du_visc[a], parts.A[a], parts.rho_bar[a],
                                                  s.y[a], self.S[a], p.gamma)
@@ -181,23 +182,25 @@ class Hydro:
         """Set A (given directly, or from u: for pressure-entropy iterate A <-> rho_bar at fixed H,
         psph.md §6.1) and converge H; returns the number of iterations used."""
         p = self.p
-        active = np.ones(parts.n, dtype=np.bool_)
+        active = parts.ptype == 0                      # the gas; other types keep A = 0
         if A is not None:
-            parts.A[:] = A
+            parts.A[:] = np.where(active, A, 0.0)
             self.density(parts, tree, active)
             return 0
-        parts.A[:] = 1.0
+        if not np.any(active):
+            return 0
+        parts.A[:] = np.where(active, 1.0, 0.0)
         self.density(parts, tree, active)              # converges H, gives rho (x = m for SPH)
-        rho_bar = parts.rho.copy()
-        parts.A[:] = self.scheme.entropy_from_u(u, rho_bar, p.gamma)
+        rho_bar = parts.rho[active]
+        parts.A[active] = self.scheme.entropy_from_u(u[active], rho_bar, p.gamma)
         if self.scheme is sph:
             self.density(parts, tree, active, iterate_h=False)
             return 0
         for it in range(1, max_iter + 1):
             self.density(parts, tree, active, iterate_h=False)
-            change = float(np.max(np.abs(parts.rho_bar / rho_bar - 1.0)))
-            rho_bar = parts.rho_bar.copy()
-            parts.A[:] = self.scheme.entropy_from_u(u, rho_bar, p.gamma)
+            change = float(np.max(np.abs(parts.rho_bar[active] / rho_bar - 1.0)))
+            rho_bar = parts.rho_bar[active]
+            parts.A[active] = self.scheme.entropy_from_u(u[active], rho_bar, p.gamma)
             if change < tol:
                 break
         else:

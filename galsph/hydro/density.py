@@ -183,7 +183,7 @@ def _final_sums(i, lj, lx, m, h, vel, acc, mass, x, kernel, dim, sigma, with_acc
 def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                      pos, vel, acc, mass, x, h, active, period,
                      dim, kernel, sigma, kappa, n_ngb, tol, h_min, h_max, max_iter,
-                     n_out, dn_out, rho_out, y_out, dy_out, grad_out, status, with_acc):
+                     n_out, dn_out, rho_out, y_out, dy_out, grad_out, status, with_acc, gas):
     """Iterate H_i to kappa_d H^d n_i = N_ngb for active particles, then accumulate the sums."""
     for gi in prange(groups.shape[0]):
         group = groups[gi]
@@ -214,7 +214,7 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
         while True:
             cj, cx, nc, exact = collect_candidates(tstart, tcount, first, nchild, tlo, thi,
                                                    thmax, group, radius, False, period, pos, h,
-                                                   cj, cx)
+                                                   cj, cx, gas)
             need = 0.0
             for i in range(s, e):
                 k = i - s

@@ -37,7 +37,7 @@ def _sign(v):
 def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                pos, vel, mass, h, x, Q, F, rho, c, alpha, div_v, time_bin, Z, active, period,
                dim, kernel, sigma,
-               acc, du_visc, v_sig, R, max_ngb_bin, min_inactive_bin, S):
+               acc, du_visc, v_sig, R, max_ngb_bin, min_inactive_bin, S, gas):
     """Hydro accelerations, viscous heating, v_sig, R, S and neighbour bins (active particles)."""
     dnorm = np.empty(h.shape[0])            # sigma / H_j^(d+1), for dW(H_j)/dr
     hinv = np.empty(h.shape[0])
@@ -60,7 +60,8 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
         cj = np.empty(512, np.int64)
         cx = np.empty((4, 512))
         cj, cx, nc, exact = collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax,
-                                               group, radius, True, period, pos, h, cj, cx)
+                                               group, radius, True, period, pos, h, cj, cx,
+                                               gas)
         r2b = np.empty(nc)        # r^2 and candidate slot k of the pairs in reach
         lk = np.empty(nc, np.int64)
         for i in range(s, e):
