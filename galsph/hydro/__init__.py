@@ -153,6 +153,9 @@ class Hydro:
         p = self.p
         s = self.sums
         x = self.x_density
+        gas = parts.ptype == 0
+        bins = parts.time_bin[gas]
+        track = bool(bins.size) and bool(bins.min() != bins.max())
         Z = self.scheme.coupling_weights(x, s.y, p.gamma)
         with np.errstate(invalid="ignore", divide="ignore"):   # 0/0 for non-gas, never read
             Q = x * parts.P_bar / s.y ** 2
@@ -160,7 +163,11 @@ class Hydro:
                    self.F, parts.rho, parts.c, self.alpha_eff, parts.div_v,
                    parts.time_bin, Z, active, self.period, p.dim, self.kid, self.sigma,
                    parts.acc, self.du_visc, parts.v_sig, self.R, self.max_ngb_bin,
-                   self.min_inactive_bin, self.S, parts.ptype == 0)
+                   self.min_inactive_bin, self.S, gas, track)
+        if not track and bins.size:     # one bin b for all gas: the neighbour bins are b too
+            b = bins[0]
+            self.max_ngb_bin[active] = b
+            self.min_inactive_bin[active] = 127 if np.all(active[gas]) else b
         a = np.flatnonzero(active)
         parts.dAdt[a] = self.scheme.entropy_rate(self.du_visc[a], parts.A[a], parts.rho_bar[a],
                                                  s.y[a], self.S[a], p.gamma)

@@ -37,8 +37,9 @@ def _sign(v):
 def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                pos, vel, mass, h, x, Q, F, rho, c, alpha, div_v, time_bin, Z, active, period,
                dim, kernel, sigma,
-               acc, du_visc, v_sig, R, max_ngb_bin, min_inactive_bin, S, gas):
-    """Hydro accelerations, viscous heating, v_sig, R, S and neighbour bins (active particles)."""
+               acc, du_visc, v_sig, R, max_ngb_bin, min_inactive_bin, S, gas, track_bins):
+    """Hydro accelerations, viscous heating, v_sig, R, S and neighbour bins (active particles;
+    the bins only if track_bins, else the caller fills them)."""
     dnorm = np.empty(h.shape[0])            # sigma / H_j^(d+1), for dW(H_j)/dr
     hinv = np.empty(h.shape[0])
     for j in prange(h.shape[0]):
@@ -111,9 +112,6 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                     continue
                 if r2 == 0.0:
                     continue                    # coincident particles exert no force
-                bmax = max(bmax, time_bin[j])
-                if not active[j]:
-                    bmin_inactive = min(bmin_inactive, time_bin[j])
                 rr = math.sqrt(r2)
                 rinv = 1.0 / rr
                 dWi = 0.0
@@ -144,6 +142,13 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                 ax -= f * dx
                 ay -= f * dy
                 az -= f * dz
+            if track_bins:              # off when all gas shares one bin (the caller fills in)
+                for t in range(m):
+                    j = cj[lk[t]]
+                    if j != i:
+                        bmax = max(bmax, np.int64(time_bin[j]))
+                        if not active[j]:
+                            bmin_inactive = min(bmin_inactive, np.int64(time_bin[j]))
             acc[i, 0] = ax
             acc[i, 1] = ay
             acc[i, 2] = az
