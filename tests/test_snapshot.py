@@ -190,3 +190,18 @@ def test_yt_projection_png(ds, tmp_path):
     out = tmp_path / "proj.png"
     yt.ProjectionPlot(ds, "z", ("gas", "density")).save(str(out))
     assert out.exists() and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_star_particles_roundtrip_as_parttype4(tmp_path):
+    parts = random_parts(n_gas=20, n_dm=10)
+    parts.ptype[-4:] = 4                                # four of the collisionless are stars
+    path = tmp_path / "s.hdf5"
+    write_snapshot(path, parts, box_size=(1.0, 1.0, 1.0), **COMMON)
+    back, header = read_snapshot(path)
+    assert list(header["NumPart_ThisFile"]) == [20, 6, 0, 0, 4, 0]
+    order = np.argsort(back.ids)
+    ref = np.argsort(parts.ids)
+    for name in ("pos", "vel", "mass", "ptype"):
+        assert np.array_equal(getattr(back, name)[order], getattr(parts, name)[ref]), name
+    with h5py.File(path) as f:
+        assert set(f) >= {"PartType0", "PartType1", "PartType4"}
