@@ -38,6 +38,17 @@ def last_snapshots(rundir):
     return out
 
 
+COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:purple")
+
+
+def _pyplot():
+    """matplotlib.pyplot on the file-only Agg backend."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
 def _snapshots_or_exit(rundir):
     runs = last_snapshots(rundir)
     if not runs:
@@ -83,9 +94,7 @@ def riemann_report(rundir, window=(0.6, 1.5), png="profile.png", reference_csv=N
 
 
 def _plot_riemann(results, left, right, gamma, x0, window, path, reference_csv):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     t = next(iter(results.values()))[1]
     xs = np.linspace(window[0] - 0.1, window[1] + 0.1, 2000)
@@ -94,7 +103,6 @@ def _plot_riemann(results, left, right, gamma, x0, window, path, reference_csv):
     panels = [("rho", r"density $\rho$"), ("v", r"velocity $v_x$"),
               ("P", r"pressure $P$"), ("A", r"entropy $A = P/\rho^\gamma$")]
     ex["A"] = ex["P"] / ex["rho"] ** gamma
-    colours = ["tab:blue", "tab:red", "tab:green", "tab:purple"]
     ref = None
     if reference_csv is not None and Path(reference_csv).exists():
         rows = [ln for ln in Path(reference_csv).read_text().splitlines()
@@ -104,7 +112,7 @@ def _plot_riemann(results, left, right, gamma, x0, window, path, reference_csv):
         ref = {c: data[:, k] for k, c in enumerate(cols)}
     for ax, (key, label) in zip(axes.flat, panels):
         ax.plot(xs, ex[key], "k-", lw=1.2, label="exact", zorder=5)
-        for k, (c, (name, (scheme, _, parts, l1, _))) in enumerate(zip(colours, results.items())):
+        for k, (c, (name, (scheme, _, parts, l1, _))) in enumerate(zip(COLOURS, results.items())):
             x = parts.pos[:, 0]
             sel = (x >= xs[0]) & (x <= xs[-1])
             vals = {"rho": parts.rho, "v": parts.vel[:, 0], "P": parts.P_bar,
@@ -164,12 +172,10 @@ def sedov_report(rundir, png="profile.png"):
     dim = cfg["simulation"].get("dimensions", 3)
     E, rho0 = ics["energy"], ics.get("rho", 1.0)
     runs = _snapshots_or_exit(rundir)
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.8))
     out = {}
-    for c, (name, snap) in zip(["tab:blue", "tab:red", "tab:green", "tab:purple"], runs.items()):
+    for c, (name, snap) in zip(COLOURS, runs.items()):
         parts, hdr = read_snapshot(snap)
         box = np.asarray(hdr["BoxSizeXYZ"], float)
         rb, rho_b, r = radial_profile(parts, 0.5 * box, box)
@@ -247,12 +253,10 @@ def noh_report(rundir, png="profile.png"):
     gamma = cfg.get("hydro", {}).get("gamma", 5.0 / 3.0)
     rho0, v0 = ics.get("rho", 1.0), ics.get("v", 1.0)
     runs = _snapshots_or_exit(rundir)
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.8))
     out = {}
-    for c, (name, snap) in zip(["tab:blue", "tab:red", "tab:green", "tab:purple"], runs.items()):
+    for c, (name, snap) in zip(COLOURS, runs.items()):
         parts, hdr = read_snapshot(snap)
         m = noh_metrics(parts, hdr, rho0, v0, gamma)
         out[name] = m
@@ -289,12 +293,10 @@ def evrard_report(rundir, png="profile.png"):
     snapshot (binned in log r), with E(t)/E(0) from energy.csv."""
     rundir = Path(rundir)
     runs = _snapshots_or_exit(rundir)
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(11, 7.5))
     out = {}
-    for c, (name, snap) in zip(["tab:blue", "tab:red", "tab:green", "tab:purple"], runs.items()):
+    for c, (name, snap) in zip(COLOURS, runs.items()):
         parts, hdr = read_snapshot(snap)
         centre = np.sum(parts.mass[:, None] * parts.pos, axis=0) / parts.mass.sum()
         d = parts.pos - centre
@@ -373,9 +375,7 @@ def equilibrium_report(rundir, png="profile.png"):
           f"{100 * np.max(np.abs(rel)):.2f} % (mass fractions {LAGRANGE_FRACTIONS}), "
           f"max |E/E0 - 1| = {dE:.2e}, virial ratio 2K/|W| at the end "
           f"{2 * e['kinetic'][-1] / abs(e['potential'][-1]):.3f}")
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
     for k, f in enumerate(LAGRANGE_FRACTIONS):
         ax1.plot(times, radii[:, k], "o-", label=f"{int(100 * f)} % of the mass")
