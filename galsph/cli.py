@@ -1,7 +1,8 @@
 """`galsph` command line: run, ics, info (DESIGN §4.2).
 
 Exit codes: 0 finished; 2 bad input (one line naming file, key and what is allowed);
-3 stopped cleanly before the end; 1 anything else.
+3 stopped cleanly before the end with a checkpoint (SIGTERM/SIGINT, a STOP file, --max-steps,
+[restart] max_run_time); 1 anything else.
 """
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ import argparse
 import sys
 import tomllib
 from pathlib import Path
+
+import numpy as np
 
 
 class _Parser(argparse.ArgumentParser):
@@ -40,10 +43,17 @@ def main(argv=None) -> int:
     r.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
                    help="override a config value, e.g. --set hydro.scheme='density-entropy'")
     r.add_argument("--quiet", action="store_true", help="no progress display")
+    mode = r.add_mutually_exclusive_group()
+    mode.add_argument("--restart", action="store_true",
+                      help="continue bit-exactly from the newest valid checkpoint")
+    mode.add_argument("--from-snapshot", type=Path, metavar="FILE",
+                      help="start from a snapshot or GADGET/GIZMO HDF5 IC file, at its time")
+    r.add_argument("--max-steps", type=int, default=0, metavar="N",
+                   help="stop after N steps with a checkpoint (exit 3)")
     i = sub.add_parser("ics", help="write the initial conditions of RUNDIR only")
     i.add_argument("rundir", type=Path)
     i.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
-    f = sub.add_parser("info", help="summarise a snapshot file")
+    f = sub.add_parser("info", help="summarise a snapshot or checkpoint file")
     f.add_argument("file", type=Path)
     args = ap.parse_args(argv)
 
@@ -55,19 +65,31 @@ def main(argv=None) -> int:
             return _ics(args)
         return _info(args)
     except (ConfigError, ValueError) as exc:
-        sys.stderr.write(f"galsph: {exc}\n")
+        sys.stderr.write(f"galsph: {' '.join(str(exc).splitlines())}\n")     # one line
         return 2
 
 
 def _run(args):
     from .run import Run, RunError
-    run = Run(args.rundir, _overrides(args.set), overwrite=args.overwrite, quiet=args.quiet)
+    if args.max_steps < 0:
+        raise ValueError(f"--max-steps {args.max_steps}: must be >= 0")
+    run = Run(args.rundir, _overrides(args.set), overwrite=args.overwrite, quiet=args.quiet,
+              restart=args.restart, from_snapshot=args.from_snapshot, max_steps=args.max_steps)
     try:
-        written = run.execute()
+        out = run.execute()
     except RunError as exc:
         sys.stderr.write(f"galsph: run stopped: {exc}\n")
         return 1
-    print(f"galsph: {len(written)} snapshots in {run.outdir}/ (last: {written[-1].name})")
+    except KeyboardInterrupt:
+        sys.stderr.write("galsph: interrupted (no checkpoint written)\n")
+        return 1
+    if out.stopped:
+        sys.stderr.write(f"galsph: stopped ({out.stopped}) at t = {run.integ.t:.6g}, step "
+                         f"{run.integ.step_count}; checkpoint {out.checkpoint}; continue with: "
+                         f"galsph run {args.rundir} --restart\n")
+        return 3
+    last = f" (last: {out.written[-1].name})" if out.written else ""
+    print(f"galsph: {len(out.written)} snapshots in {run.outdir}/{last}")
     return 0
 
 
@@ -99,26 +121,76 @@ def _ics(args):
     return 0
 
 
+def _stats(name, a):
+    """One line: name, min / median / max (per component for vectors)."""
+    a = np.asarray(a)
+    if a.ndim == 2:
+        return "\n".join(_stats(f"{name}[{k}]", a[:, k]) for k in range(a.shape[1]))
+    if a.size == 0:
+        return f"    {name:24s} (empty)"
+    if a.dtype.kind not in "iufb":
+        return f"    {name:24s} ({a.dtype})"
+    a = a.astype(np.float64)
+    return (f"    {name:24s} min {np.min(a):12.5g}  median {np.median(a):12.5g}  "
+            f"max {np.max(a):12.5g}")
+
+
 def _info(args):
-    import numpy as np
-    from .io.snapshot import read_snapshot
-    if not args.file.is_file():
-        raise ValueError(f"{args.file}: no such file")
+    """Header, particle counts, time and min/median/max of each field of a snapshot or checkpoint."""
+    import h5py
+    from .io import checkpoint as ckpt
+    path = args.file
+    if not path.is_file():
+        raise ValueError(f"{path}: no such file")
     try:
-        parts, hdr = read_snapshot(args.file)
+        h5py.File(path, "r").close()
     except OSError as exc:
-        raise ValueError(f"{args.file}: not a readable HDF5 snapshot ({exc.__class__.__name__})")
-    print(f"{args.file}: {hdr.get('Code', '?')} {hdr.get('CodeVersion', '')}, "
-          f"time {hdr['Time']:.6g}, box {np.array2string(np.asarray(hdr['BoxSizeXYZ']))}, "
-          f"scheme {hdr.get('SPHScheme', '?')}, kernel {hdr.get('Kernel', '?')}")
+        raise ValueError(f"{path}: not a readable HDF5 file ({exc.__class__.__name__})") from None
+    if ckpt.is_checkpoint(path):
+        return _info_checkpoint(path)
+    with h5py.File(path, "r") as f:
+        if "Header" not in f:
+            raise ValueError(f"{path}: no /Header group (not a snapshot or checkpoint)")
+        hdr = dict(f["Header"].attrs)
+        time = float(np.asarray(hdr.get("Time", np.nan)))
+        z = float(np.asarray(hdr.get("Redshift", 0.0)))
+        code = hdr.get("Code", b"?")
+        code = code.decode() if isinstance(code, bytes) else str(code)
+        print(f"{path}: snapshot ({code}), time {time:.6g}, redshift {z:.6g}")
+        print("  Header:")
+        for key in sorted(hdr):
+            value = hdr[key]
+            value = value.decode() if isinstance(value, bytes) else np.asarray(value).tolist()
+            print(f"    {key} = {value}")
+        for t in range(6):
+            g = f"PartType{t}"
+            if g not in f:
+                continue
+            grp = f[g]
+            n = grp["ParticleIDs"].shape[0] if "ParticleIDs" in grp else 0
+            print(f"  {g}: {n} particles")
+            for name in sorted(grp):
+                print(_stats(name, grp[name][...]))
+    return 0
+
+
+def _info_checkpoint(path):
+    from .io import checkpoint as ckpt
+    try:
+        arrays, meta = ckpt.read_checkpoint(path)
+        status = "checksum OK"
+    except ckpt.CheckpointError as exc:
+        raise ValueError(str(exc)) from None
+    integ = meta["integrator"]
+    print(f"{path}: galsph checkpoint ({status}), written by galsph {meta['code_version']} at "
+          f"{meta['written']}")
+    print(f"  time {integ['t']:.12g}, step {integ['step_count']}, segment {integ['segment']}, "
+          f"next snapshot {meta['snap_index']:03d}, checkpoint number {meta['checkpoint_index']}")
+    ptype = arrays["particles/ptype"]
     for t in range(6):
-        n = int(np.count_nonzero(parts.ptype == t))
+        n = int(np.count_nonzero(ptype == t))
         if n:
-            sel = parts.ptype == t
-            print(f"  PartType{t}: {n} particles, mass {parts.mass[sel].sum():.6g}")
-    gas = parts.ptype == 0
-    if gas.any():
-        for name in ("rho", "h", "P_bar", "A"):
-            a = getattr(parts, name)[gas]
-            print(f"  {name:6s} min {a.min():.4g}  max {a.max():.4g}  mean {a.mean():.4g}")
+            print(f"  PartType{t}: {n} particles")
+    for name in sorted(arrays):
+        print(_stats(name, arrays[name]))
     return 0

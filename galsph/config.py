@@ -16,6 +16,8 @@ from typing import Any
 
 import tomli_w
 
+from .io.atomic import atomic_text
+
 REQUIRED = object()
 
 
@@ -125,7 +127,20 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "energy_every": _num(1, default=1, kind="int"),
         "progress": Key("bool", True, help="progress line on the terminal (also --quiet)"),
     },
+    "restart": {
+        "every_minutes": _num(0.0, default=60.0, help="checkpoint every this many minutes of "
+                                                     "wall time (0 = never)"),
+        "every_steps": _num(0, default=0, kind="int", help="checkpoint every this many steps "
+                                                           "(0 = never)"),
+        "keep": _num(1, 1000, default=2, kind="int", help="newest checkpoints kept"),
+        "max_run_time": _num(0.0, default=0.0, help="wall-clock hours this process may run: "
+                                                    "checkpoint and exit 3 before they run out "
+                                                    "(0 = no limit)"),
+    },
 }
+
+# what a restart may change: everything else must equal the checkpoint's value (DESIGN §4.5)
+RESTART_MUTABLE = {"output": None, "restart": None, "simulation": ("t_end",)}
 
 ICS_SECTION = "ics"
 
@@ -187,8 +202,10 @@ def _toml_repr(value) -> str:
     """A value as the user wrote it in TOML (true/false, "text", numbers, lists)."""
     if isinstance(value, bool):
         return "true" if value else "false"
-    if isinstance(value, str):
-        return '"' + value + '"'
+    if isinstance(value, str):      # escaped so that the message stays one printable line
+        return '"' + "".join("\\" + ch if ch in '"\\' else
+                             f"\\u{ord(ch):04x}" if not ch.isprintable() else ch
+                             for ch in value) + '"'
     if isinstance(value, list):
         return "[" + ", ".join(_toml_repr(v) for v in value) + "]"
     if isinstance(value, dict):
@@ -223,13 +240,10 @@ class Config:
     time: MappingProxyType
     gravity: MappingProxyType
     output: MappingProxyType
+    restart: MappingProxyType
     ics: MappingProxyType          # raw; validated by the problem's own schema in run.py
 
     def as_dict(self) -> dict:
-        def plain(v):
-            if isinstance(v, MappingProxyType):
-                return {k: plain(x) for k, x in v.items()}
-            return v
         return {s: plain(getattr(self, s)) for s in (*SCHEMA, ICS_SECTION)}
 
 
@@ -252,7 +266,7 @@ def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
         raw.setdefault(sec, {})[key] = value
     for name in raw:
         if name not in SCHEMA and name != ICS_SECTION:
-            raise ConfigError(f"{file}: unknown section [{name}]; allowed sections: "
+            raise ConfigError(f"{file}: unknown section [{_toml_repr(name)[1:-1]}]; allowed sections: "
                               + ", ".join([*SCHEMA, ICS_SECTION]))
     sections = {name: MappingProxyType(parse_section(raw.get(name, {}), schema, file, name))
                 for name, schema in SCHEMA.items()}
@@ -301,9 +315,21 @@ def write_used(config: Config, resolved_ics: dict, path: Path, resolved: dict | 
     for sec, values in (resolved or {}).items():
         doc[sec].update(values)
     text = "# galsph: every parameter of this run with its resolved value\n" + tomli_w.dumps(doc)
-    tmp = Path(str(path) + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    atomic_text(path, text)
+
+
+def physics_changes(old: dict, new: dict) -> list[tuple[str, str, Any, Any]]:
+    """(section, key, old value, new value) of every setting a restart may not change."""
+    out = []
+    for sec in sorted(set(old) | set(new)):
+        mutable = RESTART_MUTABLE.get(sec, ())
+        if sec in RESTART_MUTABLE and mutable is None:
+            continue
+        a, b = old.get(sec, {}), new.get(sec, {})
+        for key in sorted(set(a) | set(b)):
+            if key not in mutable and a.get(key) != b.get(key):
+                out.append((sec, key, a.get(key), b.get(key)))
+    return out
 
 
 def plain(v):

@@ -29,10 +29,16 @@ from numba import njit, prange
 from . import timestep as ts
 from . import tree as treemod
 from .hydro import Hydro
+from .particles import FIELDS, Particles
 
 
 class StateError(RuntimeError):
-    """Non-finite or non-physical particle state; the run stops with a diagnostic snapshot."""
+    """Non-finite or non-physical particle state; the run stops with a diagnostic snapshot.
+    `ids`: the particles concerned."""
+
+    def __init__(self, message, ids=()):
+        super().__init__(message)
+        self.ids = [int(i) for i in ids]
 
 
 @njit(cache=True, parallel=True)
@@ -129,7 +135,7 @@ class Integrator:
             ids = p.ids[sel][bad][:5].tolist()
             raise StateError(f"timestep {float(dt[bad].min()):.3e} below [time] dt_min = "
                              f"{self.dt_min:g} for {int(bad.sum())} particle(s) (ids {ids}) "
-                             f"at t = {self.t:.6g}")
+                             f"at t = {self.t:.6g}", p.ids[sel][bad])
         return dt
 
     def _bins(self, dt, sel):
@@ -139,7 +145,8 @@ class Integrator:
             bad = b > ts.MAX_BIN
             ids = self.parts.ids[sel][bad][:5].tolist()
             raise StateError(f"timestep {float(dt[bad].min()):.3e} is below the timeline "
-                             f"resolution T/2^{ts.MAX_BIN} for particle(s) {ids} at t = {self.t:.6g}")
+                             f"resolution T/2^{ts.MAX_BIN} for particle(s) {ids} at t = {self.t:.6g}",
+                             self.parts.ids[sel][bad])
         return b
 
     def _begin_segment(self, t_end):
@@ -330,6 +337,42 @@ class Integrator:
         self.hydro.reorder(order)
         self.tree = treemod.build(p.pos, p.h, self.period)
 
+    # -- checkpoints ---------------------------------------------------------------------------
+    def state(self) -> tuple[dict, dict]:
+        """Everything the next step depends on: arrays {"group/name": ndarray} and scalars
+        (the tree too: between rebuilds it is a refitted one, which a rebuild would not
+        reproduce bit for bit)."""
+        p = self.parts
+        arrays = {f"particles/{k}": v for k, v in p.arrays().items()}
+        arrays |= {f"extra/{k}": v for k, v in p.extra.items()}
+        arrays |= {f"hydro/{k}": v for k, v in self.hydro.state().items()}
+        if self.tree is not None:
+            arrays |= {f"tree/{k}": v for k, v in self.tree._asdict().items()}
+        tl = self.timeline
+        scalars = {"t": self.t, "ti": int(self.ti), "step_count": self.step_count,
+                   "updates": self.updates, "active_since_build": self.active_since_build,
+                   "segment": None if tl is None else [tl.t_begin, tl.t_end]}
+        return arrays, scalars
+
+    def restore(self, arrays: dict, scalars: dict) -> None:
+        """Continue from `state()` output (the particle store is replaced)."""
+        def group(name):
+            pre = name + "/"
+            return {k[len(pre):]: np.ascontiguousarray(v) for k, v in arrays.items()
+                    if k.startswith(pre)}
+        fields = group("particles")
+        self.parts = Particles(**{k: fields[k] for k in FIELDS}, extra=group("extra"))
+        self.hydro.restore(group("hydro"))
+        tree = group("tree")
+        self.tree = treemod.Tree(**tree) if tree else None
+        self.t = scalars["t"]
+        self.ti = int(scalars["ti"])
+        self.step_count = scalars["step_count"]
+        self.updates = scalars["updates"]
+        self.active_since_build = scalars["active_since_build"]
+        seg = scalars["segment"]
+        self.timeline = None if seg is None else ts.Timeline(*seg)
+
     # -- diagnostics ---------------------------------------------------------------------------
     def check_state(self, sel=None):
         """Stop on non-finite or non-positive state of the `sel` particles (default: all); the
@@ -337,12 +380,13 @@ class Integrator:
         p = self.parts
         sel = np.ones(p.n, np.bool_) if sel is None else sel
         ids = p.ids[sel]
-        for name in ("pos", "vel", "vel_full", "A", "A_full", "rho_bar", "acc", "dAdt"):
+        for name in ("acc", "dAdt", "pos", "vel", "vel_full", "mass", "A", "A_full", "h",
+                     "rho_bar", "P_bar"):          # causes (rates) before their effects
             arr = getattr(p, name)[sel]
             if not np.all(np.isfinite(arr)):
                 bad = ~np.isfinite(arr) if arr.ndim == 1 else ~np.all(np.isfinite(arr), axis=1)
                 raise StateError(f"non-finite {name} for {int(bad.sum())} particle(s) "
-                                 f"(ids {ids[bad][:5].tolist()}) at t = {self.t:.6g}")
+                                 f"(ids {ids[bad][:5].tolist()}) at t = {self.t:.6g}", ids[bad])
         gas = p.ptype[sel] == 0
         for name in ("A", "rho_bar"):
             arr = getattr(p, name)[sel][gas]
@@ -350,7 +394,8 @@ class Integrator:
                 bad = arr <= 0
                 raise StateError(f"non-positive {name} = {float(arr.min()):.3e} for "
                                  f"{int(bad.sum())} particle(s) (ids "
-                                 f"{ids[gas][bad][:5].tolist()}) at t = {self.t:.6g}")
+                                 f"{ids[gas][bad][:5].tolist()}) at t = {self.t:.6g}",
+                                 ids[gas][bad])
 
     def energies(self):
         """Kinetic, thermal and gravitational potential energy and momentum at the current time

@@ -1,8 +1,12 @@
-"""A run directory: config -> ICs -> integrator -> snapshots, energy.csv, log, progress."""
+"""A run directory: config -> ICs or a checkpoint -> integrator -> snapshots, checkpoints,
+energy.csv, timesteps.csv, log, progress."""
 from __future__ import annotations
 
+import os
 import shutil
+import signal
 import sys
+import threading
 import time as wallclock
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,10 +16,13 @@ import numpy as np
 from . import __version__
 from . import config as cfgmod
 from . import kernels, units
+from . import timestep as ts
+from .checks import check_particles
 from .config import ConfigError
+from .io import checkpoint as ckpt
 from .hydro import DEFAULT_NGB, Hydro, HydroError, HydroParams, periodic_h_limit
 from .integrator import Integrator, StateError
-from .io.snapshot import flatten_params, write_snapshot
+from .io.snapshot import flatten_params, read_header, write_snapshot
 
 
 class RunError(RuntimeError):
@@ -26,11 +33,11 @@ class RunError(RuntimeError):
 class Setup:
     config: cfgmod.Config
     ics: dict
-    parts: object
-    thermal: dict            # {"u": array} or {"A": array}
     hydro_params: HydroParams
     period: np.ndarray
     box: np.ndarray
+    parts: object = None     # from build_ics (not on --restart)
+    thermal: dict = None     # {"u": array} or {"A": array}
 
 
 def _problems():
@@ -38,22 +45,15 @@ def _problems():
     return PROBLEMS
 
 
-def prepare(rundir: Path, overrides: dict | None = None) -> Setup:
-    """Validate the config and build the ICs; touches nothing on disk."""
+def configure(rundir: Path, overrides: dict | None = None, raw: dict | None = None) -> Setup:
+    """Validate the config (the TOML file, or `raw` read from it and amended) without the ICs."""
     rundir = Path(rundir)
     if not rundir.is_dir():
         raise ConfigError(f"{rundir}: not a run directory (no such directory)")
     cfile = rundir / "config.toml"
-    cfg = cfgmod.load(cfile, overrides)
-    problems = _problems()
-    ics = dict(cfg.ics)
-    name = ics.get("problem")
-    if name not in problems:
-        raise ConfigError(f"{cfile}: [ics] problem = {cfgmod._toml_repr(name)}: must be one of "
-                          + ", ".join(f'"{k}"' for k in problems))
-    schema, make = problems[name]
-    ics = cfgmod.parse_section(ics, schema, str(cfile), "ics")
-
+    if raw is None:
+        raw = cfgmod.read_toml(cfile)
+    cfg = cfgmod.from_dict(raw, str(cfile), overrides)
     sim, hyd = cfg.simulation, cfg.hydro
     dim = sim["dimensions"]
     box = np.zeros(3)
@@ -66,30 +66,91 @@ def prepare(rundir: Path, overrides: dict | None = None) -> Setup:
         raise ConfigError(f"{cfile}: [hydro] n_ngb = {n_ngb:g}: must be >= {1.25 * n_self:.3g} "
                           f"for the {hyd['kernel']} kernel in {dim}D (the particle itself "
                           f"counts {n_self:.3g})")
+    if cfg.gravity["on"] and period.any() and not (dim == 3 and np.all(box == box[0])):
+        raise ConfigError(f"{cfile}: [simulation] box_size = {cfgmod._toml_repr(sim['box_size'])}: "
+                          "periodic gravity needs a cube in 3D (TreePM mesh); use periodic = "
+                          "false for other boxes")
     hp = HydroParams(scheme=hyd["scheme"], kernel=hyd["kernel"], dim=dim, n_ngb=n_ngb,
                      gamma=hyd["gamma"], viscosity=hyd["viscosity"], alpha=hyd["alpha"],
                      alpha_min=hyd["alpha_min"], alpha_max=hyd["alpha_max"],
                      viscosity_decay=hyd["viscosity_decay"], h_tolerance=hyd["h_tolerance"],
                      h_max_iterations=hyd["h_max_iterations"], h_min=hyd["h_min"],
                      h_max=hyd["h_max"] or np.inf)
-    ctx = {"dim": dim, "box": box, "gamma": hyd["gamma"], "n_ngb": n_ngb, "seed": sim["seed"]}
+    return Setup(cfg, dict(cfg.ics), hp, period, box)
+
+
+def build_ics(s: Setup, rundir: Path) -> None:
+    """Make the ICs of `s` ([ics] problem), validate them and fill s.parts, s.thermal."""
+    cfile = Path(rundir) / "config.toml"
+    cfg = s.config
+    from galsph.ics.file import ICFileError
+    problems = _problems()
+    name = s.ics.get("problem")
+    if name not in problems:
+        raise ConfigError(f"{cfile}: [ics] problem = {cfgmod._toml_repr(name)}: must be one of "
+                          + ", ".join(f'"{k}"' for k in problems))
+    schema, make = problems[name]
+    s.ics = cfgmod.parse_section(s.ics, schema, str(cfile), "ics")
+    sim = cfg.simulation
+    dim = s.hydro_params.dim
+    ctx = {"dim": dim, "box": s.box, "gamma": s.hydro_params.gamma, "n_ngb": s.hydro_params.n_ngb,
+           "seed": sim["seed"], "rundir": Path(rundir), "periodic": sim["periodic"],
+           "period": s.period, "scheme": s.hydro_params.scheme}
     try:
-        parts = make(ics, ctx)
+        parts = make(s.ics, ctx)
+    except ICFileError as exc:                          # names the IC file itself
+        raise ConfigError(str(exc)) from None
     except ValueError as exc:
         raise ConfigError(f"{cfile}: [ics] {exc}") from None
-    if float(np.max(parts.h)) >= periodic_h_limit(period):
-        raise ConfigError(f"{cfile}: [simulation] box_size = {cfgmod._toml_repr(sim['box_size'])}: "
-                          f"too small for [hydro] n_ngb = {n_ngb:g} at this resolution (support "
-                          f"radius {float(np.max(parts.h)):.3g} must stay below half the "
-                          f"shortest periodic side)")
-    if cfg.gravity["on"] and period.any() and not (dim == 3 and np.all(box == box[0])):
-        raise ConfigError(f"{cfile}: [simulation] box_size = {cfgmod._toml_repr(sim['box_size'])}: "
-                          "periodic gravity needs a cube in 3D (TreePM mesh); use periodic = "
-                          "false for other boxes")
     thermal = {k: parts.extra.pop(k) for k in ("u", "A") if k in parts.extra}
     if len(thermal) != 1:
         raise RuntimeError(f"IC generator {name!r} must set exactly one of extra['u'], extra['A']")
-    return Setup(cfg, ics, parts, thermal, hp, period, box)
+    source = s.ics["path"] if name == "file" else f"{cfile}: [ics]"
+    try:
+        check_particles(parts, thermal, dim=dim, box=s.box, periodic=sim["periodic"])
+    except ValueError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+    if float(np.max(parts.h)) >= periodic_h_limit(s.period):
+        raise ConfigError(f"{cfile}: [simulation] box_size = {cfgmod._toml_repr(sim['box_size'])}: "
+                          f"too small for [hydro] n_ngb = {s.hydro_params.n_ngb:g} at this "
+                          f"resolution (support radius {float(np.max(parts.h)):.3g} must stay "
+                          f"below half the shortest periodic side)")
+    s.parts, s.thermal = parts, thermal
+
+
+def prepare(rundir: Path, overrides: dict | None = None, from_snapshot=None) -> Setup:
+    """Validate the config and build the ICs (from `from_snapshot` if given: its particles,
+    starting at its time); touches nothing on disk."""
+    raw = None
+    if from_snapshot is not None:
+        raw = snapshot_start(Path(rundir) / "config.toml", Path(from_snapshot))
+    s = configure(rundir, overrides, raw)
+    build_ics(s, rundir)
+    return s
+
+
+def snapshot_start(cfile: Path, snap: Path) -> dict:
+    """The raw config of a run restarted from a snapshot: [ics] from the file, t_begin = its
+    Time, output times before it dropped (as GADGET does for a restart from a snapshot)."""
+    raw = cfgmod.read_toml(cfile)
+    if not snap.is_file():
+        raise ConfigError(f"{snap}: no such snapshot file")
+    try:
+        t = float(read_header(snap).get("Time", 0.0))
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{snap}: not a readable snapshot ({exc})") from None
+    sim = dict(raw.get("simulation", {}))
+    if isinstance(sim.get("t_end"), (int, float)) and t >= sim["t_end"]:
+        raise ConfigError(f"{cfile}: [simulation] t_end = {sim['t_end']:g}: must be > the "
+                          f"snapshot's Time = {t:g} ({snap})")
+    sim["t_begin"] = t
+    raw["simulation"] = sim
+    out = dict(raw.get("output", {}))
+    if isinstance(out.get("times"), list):
+        out["times"] = [x for x in out["times"] if not isinstance(x, (int, float)) or x > t]
+        raw["output"] = out
+    raw["ics"] = {"problem": "file", "path": str(snap.resolve())}
+    return raw
 
 
 def output_times(cfg) -> list[float]:
@@ -105,35 +166,111 @@ def output_times(cfg) -> list[float]:
     return sorted(t for t in times if t > t0)
 
 
+@dataclass
+class Outcome:
+    written: list            # snapshots written by this process
+    stopped: str | None      # why the run stopped before t_end (None: it finished)
+    checkpoint: Path | None  # the last checkpoint written
+
+
 class Run:
-    def __init__(self, rundir, overrides=None, overwrite=False, quiet=False):
+    """One invocation of `galsph run`: a fresh run, a --restart from the newest valid checkpoint,
+    or a start --from-snapshot.  Checkpoints (DESIGN §4.5) every [restart] every_steps steps and
+    every_minutes of wall time, at the end, and when the run is asked to stop: SIGTERM/SIGINT,
+    a file RUNDIR/STOP, --max-steps, or [restart] max_run_time about to run out."""
+
+    def __init__(self, rundir, overrides=None, overwrite=False, quiet=False, restart=False,
+                 from_snapshot=None, max_steps=0):
         self.rundir = Path(rundir)
-        self.setup = prepare(self.rundir, overrides)
+        self.restart = restart
+        self.notes = []              # messages for the log once it is open
+        if restart:
+            self.setup = configure(self.rundir, overrides)
+        else:
+            self.setup = prepare(self.rundir, overrides, from_snapshot)
         cfg = self.setup.config
         self.outdir = self.rundir / cfg.output["directory"]
         inside = self.outdir.resolve()
         if inside == self.rundir.resolve() or self.rundir.resolve() not in inside.parents:
             raise ConfigError(f"{self.rundir / 'config.toml'}: [output] directory: must be inside "
                               "the run directory")
-        if self.outdir.exists() and any(self.outdir.iterdir()) and not overwrite:
-            raise ConfigError(f"{self.outdir}: output directory exists and is not empty; "
-                              "use --overwrite to replace it")
+        if restart:
+            self._find_checkpoint()
+        elif self.outdir.exists() and any(self.outdir.iterdir()):
+            if not overwrite:
+                raise ConfigError(f"{self.outdir}: output directory exists and is not empty; "
+                                  "use --overwrite to replace it or --restart to continue it")
+            if from_snapshot is not None and inside in Path(from_snapshot).resolve().parents:
+                raise ConfigError(f"{from_snapshot}: is inside the output directory that "
+                                  "--overwrite would delete; copy it elsewhere first")
         self.overwrite = overwrite
         self.quiet = quiet or not cfg.output["progress"]
+        self.max_steps = max_steps
         self.snap_index = 0
+        self.ckpt_index = 0
+        self.ckpt_path = None
+        self._signal = None
+
+    @property
+    def restart_dir(self) -> Path:
+        return self.outdir / "restart"
+
+    def _find_checkpoint(self):
+        """The newest valid checkpoint, and the config check against it (exit 2 on a change)."""
+        try:
+            path, arrays, meta = ckpt.newest_valid(self.restart_dir, report=self.notes.append)
+        except ckpt.CheckpointError as exc:
+            raise ConfigError(f"{exc}; start the run without --restart") from None
+        for msg in self.notes:
+            sys.stderr.write(f"galsph: {msg}\n")
+        old = meta["config"]
+        new = cfgmod.plain(self.setup.config.as_dict())
+        old.pop(cfgmod.ICS_SECTION, None)        # the ICs are not used again
+        new.pop(cfgmod.ICS_SECTION, None)
+        changes = cfgmod.physics_changes(old, new)
+        if changes:
+            sec, key, a, b = changes[0]
+            raise ConfigError(f"{self.rundir / 'config.toml'}: [{sec}] {key} = "
+                              f"{cfgmod._toml_repr(b)}: a restart cannot change it (checkpoint "
+                              f"{path.name} has {cfgmod._toml_repr(a)}); only [output], [restart] "
+                              "and [simulation] t_end may change")
+        self.ckpt_loaded = (path, arrays, meta)
+        self.setup.ics = meta["ics"]
 
     # -- files ---------------------------------------------------------------------------------
     def _open_outputs(self):
-        if self.outdir.exists() and self.overwrite:
-            shutil.rmtree(self.outdir)
-        self.outdir.mkdir(parents=True, exist_ok=True)
+        if self.restart:
+            meta = self.ckpt_loaded[2]
+            self.energy = self._reopen("energy.csv", meta["csv_bytes"]["energy.csv"])
+            self.timesteps = self._reopen("timesteps.csv", meta["csv_bytes"]["timesteps.csv"])
+            self.log = open(self.outdir / "galsph.log", "a", buffering=1)
+        else:
+            if self.outdir.exists() and self.overwrite:
+                shutil.rmtree(self.outdir)
+            self.outdir.mkdir(parents=True, exist_ok=True)
+            self.log = open(self.outdir / "galsph.log", "w", buffering=1)
+            self.energy = open(self.outdir / "energy.csv", "w", buffering=1)
+            self.energy.write("time,kinetic,thermal,potential,total,px,py,pz\n")
+            self.timesteps = open(self.outdir / "timesteps.csv", "w", buffering=1)
+            self.timesteps.write("step,time,dt,active,woken,wall,active_per_bin\n")
         cfgmod.write_used(self.setup.config, self.setup.ics, self.outdir / "used_parameters.toml",
                           self.resolved())
-        self.log = open(self.outdir / "galsph.log", "w", buffering=1)
-        self.energy = open(self.outdir / "energy.csv", "w", buffering=1)
-        self.energy.write("time,kinetic,thermal,potential,total,px,py,pz\n")
-        self.timesteps = open(self.outdir / "timesteps.csv", "w", buffering=1)
-        self.timesteps.write("step,time,dt,active,woken,wall,active_per_bin\n")
+        for msg in self.notes:
+            self.say(msg)
+
+    def _reopen(self, name, size):
+        """A csv file cut back to its length at the checkpoint (rows after it are redone)."""
+        path = self.outdir / name
+        if not path.exists() or path.stat().st_size < size:
+            raise RunError(f"{path}: shorter than at the checkpoint ({size} bytes); rows are "
+                           "missing, restart from an earlier checkpoint or start again")
+        with open(path, "r+b") as f:
+            f.truncate(size)
+        return open(path, "a", buffering=1)
+
+    def _close_outputs(self):
+        for f in (self.log, self.energy, self.timesteps):
+            f.close()
 
     def resolved(self) -> dict:
         """Values that the config leaves to the code (0 = default), as actually used."""
@@ -162,7 +299,7 @@ class Run:
     def say(self, msg):
         self.log.write(f"[{wallclock.strftime('%H:%M:%S')}] {msg}\n")
 
-    def snapshot(self, name=None):
+    def snapshot(self, name=None, extra_header=None):
         cfg = self.setup.config
         s = self.setup
         if name is None:
@@ -174,9 +311,31 @@ class Run:
                        dimensions=s.hydro_params.dim, gamma=s.hydro_params.gamma,
                        scheme=s.hydro_params.scheme, kernel=s.hydro_params.kernel,
                        params=params, periodic=cfg.simulation["periodic"],
-                       grav_const=self.grav_const())
+                       grav_const=self.grav_const(), extra_header=extra_header)
         self.say(f"snapshot {path.name} at t = {self.integ.t:.6g}")
         return path
+
+    def checkpoint(self):
+        """Write the next checkpoint (after making the csv rows so far durable)."""
+        wall = wallclock.time()
+        for f in (self.energy, self.timesteps, self.log):
+            f.flush()
+            os.fsync(f.fileno())
+        arrays, scalars = self.integ.state()
+        meta = {"integrator": scalars, "snap_index": self.snap_index,
+                "checkpoint_index": self.ckpt_index,
+                "csv_bytes": {n: (self.outdir / n).stat().st_size
+                              for n in ("energy.csv", "timesteps.csv")},
+                "config": cfgmod.plain(self.setup.config.as_dict()),
+                "ics": cfgmod.plain(self.setup.ics), "code_version": __version__,
+                "written": wallclock.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        self.ckpt_path = ckpt.save(self.restart_dir, self.ckpt_index, arrays, meta,
+                                   self.setup.config.restart["keep"])
+        self.ckpt_index += 1
+        self.last_ckpt_wall = wallclock.time()
+        self.max_write_wall = max(self.max_write_wall, self.last_ckpt_wall - wall)
+        self.say(f"checkpoint {self.ckpt_path.name} at t = {self.integ.t:.6g}, step "
+                 f"{self.integ.step_count}")
 
     def energy_row(self):
         ekin, eth, epot, mom = self.integ.energies()
@@ -190,12 +349,63 @@ class Run:
         self.timesteps.write(f"{self.integ.step_count},{self.integ.t:.12e},{dt:.6e},"
                              f"{last['n_active']},{last['woken']},{wall:.4e},{bins}\n")
 
+    # -- stopping --------------------------------------------------------------------------------
+    def _on_signal(self, signum, frame):
+        if self._signal is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt                 # a second Ctrl-C aborts at once
+        self._signal = signal.Signals(signum).name
+
+    def _stop_reason(self, steps_here, wall0, max_step_wall):
+        if self._signal is not None:
+            return self._signal
+        stop = self.rundir / "STOP"
+        if stop.exists():
+            stop.unlink(missing_ok=True)
+            return "STOP file"
+        if self.max_steps and steps_here >= self.max_steps:
+            return f"--max-steps {self.max_steps}"
+        limit = 3600.0 * self.setup.config.restart["max_run_time"]
+        margin = 2.0 * (max_step_wall + self.max_write_wall)
+        if limit > 0 and wallclock.time() - wall0 + margin > limit:
+            return f"[restart] max_run_time = {self.setup.config.restart['max_run_time']:g} h"
+        return None
+
+    def _checkpoint_due(self):
+        r = self.setup.config.restart
+        if r["every_steps"] and self.integ.step_count % r["every_steps"] == 0:
+            return True
+        return bool(r["every_minutes"]) and \
+            wallclock.time() - self.last_ckpt_wall >= 60.0 * r["every_minutes"]
+
+    def _sync_points(self):
+        """(time, write a snapshot there) still ahead.  After a restart with changed output
+        times, the step segment in progress is finished first; output times inside it cannot
+        be synchronised to and are skipped (with a warning)."""
+        t = self.integ.t
+        points = {x: True for x in output_times(self.setup.config) if x > t}
+        tl = self.integ.timeline
+        if tl is not None and self.integ.ti != ts.TICKS and tl.t_end not in points:
+            inside = [x for x in points if x < tl.t_end]
+            if inside:
+                msg = (f"output times {', '.join(f'{x:g}' for x in sorted(inside))} fall inside "
+                       f"the step segment in progress [{tl.t_begin:g}, {tl.t_end:g}] and are "
+                       "skipped")
+                sys.stderr.write(f"galsph: {msg}\n")
+                self.say(msg)
+            points = {x: v for x, v in points.items() if x > tl.t_end}
+            points[tl.t_end] = False              # (_sync_points_check: <= t_end)
+        return sorted(points.items())
+
     # -- the loop ------------------------------------------------------------------------------
-    def execute(self) -> list[Path]:
+    def execute(self) -> Outcome:
         s = self.setup
         cfg = s.config
+        if self.restart:
+            self._sync_points_check()
         self._open_outputs()
         wall0 = wallclock.time()
+        self.last_ckpt_wall = wall0
+        self.max_write_wall = 0.0
         hydro = Hydro(s.hydro_params, s.period)
         tm = cfg.time
         t0, t1 = cfg.simulation["t_begin"], cfg.simulation["t_end"]
@@ -206,38 +416,91 @@ class Run:
                                 dt_max=tm["dt_max"] or (t1 - t0), dt_min=tm["dt_min"],
                                 t_begin=t0, individual=tm["individual"], limiter=tm["limiter"],
                                 u_min=u_min, gravity=self.gravity(), eta_grav=tm["eta_grav"])
-        self.say(f"galsph {__version__}: {s.parts.n} particles, scheme {s.hydro_params.scheme}, "
-                 f"kernel {s.hydro_params.kernel}, N_ngb {s.hydro_params.n_ngb:g}, "
-                 f"dimensions {s.hydro_params.dim}")
         written = []
+        handlers = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGTERM, signal.SIGINT):
+                handlers[sig] = signal.signal(sig, self._on_signal)
         try:
-            self.integ.start(**s.thermal)
-            written.append(self.snapshot())
-            self.energy_row()
-            for t_out in output_times(cfg):
-                while self.integ.t < t_out:
-                    wall = wallclock.time()
-                    dt = self.integ.step(t_out)
-                    wall = wallclock.time() - wall
-                    self.timestep_row(dt, wall)
-                    if self.integ.step_count % cfg.output["energy_every"] == 0:
-                        self.energy_row()
-                    self.progress(t0, t1, dt, wall)
+            if self.restart:
+                self._resume()
+            else:
+                self.say(f"galsph {__version__}: {s.parts.n} particles, scheme "
+                         f"{s.hydro_params.scheme}, kernel {s.hydro_params.kernel}, N_ngb "
+                         f"{s.hydro_params.n_ngb:g}, dimensions {s.hydro_params.dim}")
+                self.integ.start(**s.thermal)
+                w = wallclock.time()
                 written.append(self.snapshot())
+                self.max_write_wall = wallclock.time() - w
+                self.energy_row()
+            self.updates0 = self.integ.updates
+            stopped = self._loop(written, wall0)
         except (HydroError, StateError) as exc:
-            diag = self.snapshot("diagnostic.hdf5")
+            crash = self.snapshot(f"crash_{self.integ.step_count:03d}.hdf5",
+                                  {"CrashParticleIDs": np.asarray(exc.ids[:1000] or [-1])})
             self.say(f"stopped: {exc}")
-            raise RunError(f"{exc}; state written to {diag}") from None
+            raise RunError(f"{exc}; state written to {crash}") from None
         finally:
+            for sig, old in handlers.items():
+                signal.signal(sig, old)
             self.finish_progress()
         wall = wallclock.time() - wall0
-        rate = self.integ.updates / wall if wall > 0 else 0.0
-        self.say(f"done: {self.integ.step_count} steps in {wall:.1f} s "
-                 f"({rate:.3g} particle updates/s incl. set-up)")
-        self.log.close()
-        self.energy.close()
-        self.timesteps.close()
-        return written
+        rate = (self.integ.updates - self.updates0) / wall if wall > 0 else 0.0
+        if stopped:
+            self.say(f"stopped ({stopped}) at t = {self.integ.t:.6g}, step "
+                     f"{self.integ.step_count}; continue with --restart")
+        else:
+            self.say(f"done: {self.integ.step_count} steps in {wall:.1f} s "
+                     f"({rate:.3g} particle updates/s)")
+        self._close_outputs()
+        return Outcome(written, stopped, self.ckpt_path)
+
+    def _sync_points_check(self):
+        """Fail on an impossible t_end before anything is opened (restart only)."""
+        seg = self.ckpt_loaded[2]["integrator"]["segment"]
+        ti = self.ckpt_loaded[2]["integrator"]["ti"]
+        t_end = self.setup.config.simulation["t_end"]
+        if seg is not None and ti != ts.TICKS and seg[1] > t_end:
+            raise ConfigError(f"{self.rundir / 'config.toml'}: [simulation] t_end = {t_end:g}: "
+                              f"must be >= {seg[1]:g} (the end of the step segment in progress "
+                              "at the checkpoint)")
+
+    def _resume(self):
+        path, arrays, meta = self.ckpt_loaded
+        self.integ.restore(arrays, meta["integrator"])
+        self.snap_index = meta["snap_index"]
+        self.ckpt_index = meta["checkpoint_index"] + 1
+        self.ckpt_loaded = None                      # free the arrays
+        self.say(f"galsph {__version__}: restarted from {path.name} (written by "
+                 f"{meta['code_version']} at {meta['written']}), t = {self.integ.t:.6g}, "
+                 f"step {self.integ.step_count}")
+
+    def _loop(self, written, wall0):
+        cfg = self.setup.config
+        t0, t1 = cfg.simulation["t_begin"], cfg.simulation["t_end"]
+        steps_here = 0
+        max_step_wall = 0.0
+        for t_sync, is_output in self._sync_points():
+            while self.integ.t < t_sync:
+                wall = wallclock.time()
+                dt = self.integ.step(t_sync)
+                wall = wallclock.time() - wall
+                steps_here += 1
+                max_step_wall = max(max_step_wall, wall)
+                self.timestep_row(dt, wall)
+                if self.integ.step_count % cfg.output["energy_every"] == 0:
+                    self.energy_row()
+                self.progress(t0, t1, dt, wall)
+                if self.integ.t == t_sync and is_output:
+                    written.append(self.snapshot())
+                reason = self._stop_reason(steps_here, wall0, max_step_wall)
+                if reason is not None and self.integ.t < t1:
+                    self.checkpoint()
+                    return reason
+                if self._checkpoint_due():
+                    self.checkpoint()
+        self.checkpoint()                           # at the end: the run can be extended
+        return None
 
     def progress(self, t0, t1, dt, wall_step):
         if self.quiet:

@@ -127,3 +127,98 @@ def test_used_parameters_has_every_default(tmp_path):
     (reload / "config.toml").write_text((run / "output" / "used_parameters.toml").read_text())
     cfg = load(reload / "config.toml")
     assert cfg.hydro["n_ngb"] == 5.0
+
+
+# -- property-based: random malformed configs --------------------------------------------------
+import contextlib
+import io
+import tempfile
+import tomllib
+from pathlib import Path
+
+import tomli_w
+from hypothesis import HealthCheck, example, given, settings, strategies as st
+
+from galsph import cli
+from galsph.config import ICS_SECTION, SCHEMA, Key
+from galsph.ics import PROBLEMS
+
+BASE = tomllib.loads(GOOD)
+SCHEMAS = dict(SCHEMA) | {ICS_SECTION: PROBLEMS["riemann"][0]}
+NAMES = st.from_regex(r"[a-z][a-z_]{0,11}", fullmatch=True)
+STRINGS = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=8)
+
+
+def _wrong_type(key: Key):
+    """TOML values that no key of this kind accepts."""
+    numbers = st.one_of(st.integers(-10 ** 6, 10 ** 6), st.floats(allow_nan=False, width=32))
+    tables = st.dictionaries(NAMES, st.integers(), min_size=1, max_size=2)
+    if key.kind in ("float", "int"):
+        bad = [STRINGS, st.booleans(), st.lists(st.integers(), max_size=3), tables]
+        if key.kind == "int":
+            bad.append(st.floats(allow_nan=False))        # 3.0 is no integer either
+        return st.one_of(*bad)
+    if key.kind == "bool":
+        return st.one_of(numbers, STRINGS, st.lists(st.booleans(), max_size=2))
+    if key.kind == "str":
+        return st.one_of(numbers, st.booleans(), st.lists(STRINGS, max_size=2))
+    if key.kind == "floats":
+        return st.one_of(STRINGS, st.booleans(), tables,
+                         st.lists(STRINGS, min_size=1, max_size=3))
+    return st.one_of(numbers, STRINGS, st.booleans())          # table
+
+
+def _out_of_range(key: Key):
+    cast = int if key.kind == "int" else float
+    options = []
+    if key.min is not None:
+        options.append(st.integers(1, 10 ** 6).map(lambda d: cast(key.min - d)))
+    if key.max is not None:
+        options.append(st.integers(1, 10 ** 6).map(lambda d: cast(key.max + d)))
+    if key.choices is not None:
+        options.append(STRINGS.filter(lambda s: s not in key.choices) if key.kind == "str"
+                       else st.integers(5, 99))
+    return st.one_of(*options) if options else None
+
+
+@st.composite
+def malformed(draw):
+    """(TOML text, what was broken): one guaranteed-invalid change to a valid config."""
+    doc = {k: dict(v) for k, v in BASE.items()}
+    kind = draw(st.sampled_from(["section", "key", "type", "range", "syntax"]))
+    if kind == "section":
+        name = draw(NAMES.filter(lambda n: n not in SCHEMAS))
+        doc[name] = {"x": 1}
+        return tomli_w.dumps(doc), kind
+    if kind == "syntax":
+        return tomli_w.dumps(doc) + "\n[[[" + draw(STRINGS) + "\n", kind
+    sec = draw(st.sampled_from(sorted(SCHEMAS)))
+    doc.setdefault(sec, {})
+    if kind == "key":
+        doc[sec][draw(NAMES.filter(lambda n: n not in SCHEMAS[sec]))] = draw(st.integers())
+        return tomli_w.dumps(doc), kind
+    keys = sorted(k for k, v in SCHEMAS[sec].items() if kind == "type" or
+                  _out_of_range(v) is not None)
+    name = draw(st.sampled_from(keys))
+    key = SCHEMAS[sec][name]
+    doc[sec][name] = draw(_wrong_type(key) if kind == "type" else _out_of_range(key))
+    return tomli_w.dumps(doc), f"{kind} of [{sec}] {name}"
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(malformed())
+@example((GOOD + '[gravity]\nopening = "\u001e"\n', "control character in a string"))
+def test_random_malformed_configs_exit_2_with_one_line(case):
+    text, what = case
+    with tempfile.TemporaryDirectory() as tmp:
+        run = Path(tmp) / "run"
+        run.mkdir()
+        (run / "config.toml").write_text(text)
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            rc = cli.main(["run", str(run), "--quiet"])
+        lines = err.getvalue().strip().splitlines()
+        assert rc == 2, (what, err.getvalue())
+        assert len(lines) == 1 and lines[0].startswith("galsph: "), (what, lines)
+        assert "config.toml" in lines[0] and "Traceback" not in lines[0], (what, lines)
+        assert not (run / "output").exists(), what

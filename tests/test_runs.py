@@ -148,14 +148,15 @@ def test_noh_2d_post_shock_density_and_shock_position(tmp_path):
     assert abs(e["total"][-1] / e["total"][0] - 1) < 2e-3
 
 
-def test_dt_min_stops_the_run_with_a_diagnostic_snapshot(tmp_path):
+def test_dt_min_stops_the_run_with_a_crash_snapshot(tmp_path):
     run = _copy("sod_1d", tmp_path)
     args = [sys.executable, "-m", "galsph", "run", str(run), "--quiet", "--set", "time.dt_min=0.01"]
     res = subprocess.run(args, capture_output=True, text=True, timeout=300)
     assert res.returncode == 1
     assert "below [time] dt_min = 0.01" in res.stderr and "ids [" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
-    parts, hdr = read_snapshot(run / "output" / "diagnostic.hdf5")
+    crash, = (run / "output").glob("crash_*.hdf5")
+    parts, hdr = read_snapshot(crash)
     assert parts.n == 450
 
 

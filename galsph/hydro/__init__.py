@@ -39,7 +39,12 @@ def periodic_h_limit(period) -> float:
 
 
 class HydroError(RuntimeError):
-    """A hydro pass could not be completed (smoothing lengths, non-positive state)."""
+    """A hydro pass could not be completed (smoothing lengths, non-positive state).
+    `ids`: the particles concerned."""
+
+    def __init__(self, message, ids=()):
+        super().__init__(message)
+        self.ids = [int(i) for i in ids]
 
 
 @dataclass(frozen=True)
@@ -88,13 +93,34 @@ class Hydro:
             self.S = np.zeros(n)
             self.x_density = np.zeros(n)
 
+    STATE = ("F", "shear2", "ddiv_dt", "R", "alpha_eff", "du_visc", "max_ngb_bin",
+             "min_inactive_bin", "S", "x_density")
+
     def reorder(self, order):
         """Keep per-particle scheme state aligned with a re-sorted particle store."""
         if self.sums is None:
             return
         self.sums.reorder(order)
-        for k in ("F", "shear2", "ddiv_dt", "R", "alpha_eff", "du_visc", "max_ngb_bin", "min_inactive_bin", "S", "x_density"):
+        for k in self.STATE:
             setattr(self, k, np.ascontiguousarray(getattr(self, k)[order]))
+
+    def state(self) -> dict:
+        """The per-particle scheme state between passes (for checkpoints)."""
+        if self.sums is None:
+            return {}
+        out = {f"sums_{k}": v for k, v in vars(self.sums).items()}
+        return out | {k: getattr(self, k) for k in self.STATE}
+
+    def restore(self, state: dict) -> None:
+        """Inverse of `state` (arrays as written)."""
+        if not state:
+            return
+        self._ensure(len(state["F"]))
+        for k, v in state.items():
+            if k.startswith("sums_"):
+                setattr(self.sums, k[5:], np.ascontiguousarray(v))
+            else:
+                setattr(self, k, np.ascontiguousarray(v))
 
     # -- passes ------------------------------------------------------------------------------
     def density(self, parts, tree, active, dt=0.0, iterate_h=True):
@@ -126,7 +152,8 @@ class Hydro:
             ids = parts.ids[bad][:5].tolist()
             why = (f"{hit} reached the maximum support radius {self.h_max:g}" if hit else
                    f"no convergence in {p.h_max_iterations} iterations")
-            raise HydroError(f"smoothing length failed for {nbad} particle(s) (ids {ids}...): {why}")
+            raise HydroError(f"smoothing length failed for {nbad} particle(s) (ids {ids}...): {why}",
+                             parts.ids[bad])
         ia = np.flatnonzero(active)       # index arrays: cheap when few particles are active
         parts.rho[ia] = s.rho[ia]
         self.scheme.finish_density(s.y, s.dy_dH, s.n, s.dn_dH, s.rho, parts.A, parts.h, p.gamma,

@@ -10,13 +10,13 @@ how a stored value converts to a physical one: physical = stored * a**a_exp * h*
 """
 from __future__ import annotations
 
-import contextlib
 import os
 from typing import Callable, NamedTuple
 
 import h5py
 import numpy as np
 
+from galsph.io.atomic import atomic_h5
 from galsph.particles import N_TYPES, Particles
 from galsph.units import UNIT_LENGTH_CGS, UNIT_MASS_CGS, UNIT_VELOCITY_CGS
 
@@ -221,27 +221,8 @@ def write_snapshot(path, parts: Particles, *, time, box_size, dimensions, gamma,
     head = _header(parts, time=time, box=box, dimensions=dimensions, gamma=gamma, scheme=scheme,
                    kernel=kernel, grav_const=grav_const, comoving=comoving, cosmology=cosmology,
                    extra_header=extra_header)
-    tmp = path + ".tmp"
-    try:
-        with h5py.File(tmp, "w") as f:
-            _write(f, parts, head, params, ctx)
-            f.flush()
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.remove(tmp)
-        raise
-    with contextlib.suppress(OSError):   # make the rename itself durable (best effort)
-        dfd = os.open(os.path.dirname(os.path.abspath(path)), os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
+    with atomic_h5(path) as f:
+        _write(f, parts, head, params, ctx)
 
 
 def _py(value):
@@ -259,11 +240,23 @@ def _py(value):
     return value
 
 
+def read_header(path) -> dict:
+    """The /Header attributes of a snapshot as python values."""
+    with h5py.File(os.fspath(path), "r") as f:
+        if "Header" not in f:
+            raise ValueError(f"{path}: no /Header group (not a GADGET/GIZMO HDF5 snapshot)")
+        return {str(k): _py(v) for k, v in f["Header"].attrs.items()}
+
+
 def read_snapshot(path):
     """Read a snapshot into (Particles with gas first, header dict of python values).
 
-    Missing optional datasets leave zeros.  A gas block with InternalEnergy but no Entropy (an
-    IC file from another code) puts u into parts.extra["u"], so the caller can set A from it.
+    Reads galsph snapshots and GADGET/GIZMO HDF5 files of other tools: masses from `Masses` or
+    the header `MassTable`; `InternalEnergy` goes to parts.extra["u"] (or, with the GADGET flag
+    `Flag_Entropy_ICs` = 1, which means the block holds entropies, to parts.A), `Entropy` to
+    parts.A.  Missing optional datasets leave zeros; header["present"] lists, per type, the
+    datasets the file has.  ValueError (naming the file) for a multi-file snapshot, a particle
+    type other than 0-5, a missing required dataset or a wrong shape.
     """
     path = os.fspath(path)
     with h5py.File(path, "r") as f:
@@ -273,42 +266,60 @@ def read_snapshot(path):
         for key in ("NumPart_ThisFile", "MassTable"):
             if key not in header:
                 raise ValueError(f"{path}: missing /Header attribute {key}")
+        if int(header.get("NumFilesPerSnapshot", 1)) > 1:
+            raise ValueError(f"{path}: NumFilesPerSnapshot = {header['NumFilesPerSnapshot']}: "
+                             "multi-file snapshots are not read; combine them into one file")
+        unknown = [g for g in f if g.startswith("PartType") and g[8:] not in
+                   {str(t) for t in range(N_TYPES)}]
         counts = np.atleast_1d(np.asarray(header["NumPart_ThisFile"], dtype=np.int64))
+        if unknown or np.any(counts[N_TYPES:]) or np.any(counts < 0):
+            raise ValueError(f"{path}: unknown particle type {(unknown or ['> 5'])[0]} "
+                             f"(allowed PartType0-PartType{N_TYPES - 1})")
         masstable = np.atleast_1d(np.asarray(header["MassTable"], dtype=np.float64))
         if "BoxSizeXYZ" not in header:
             header["BoxSizeXYZ"] = np.full(3, float(header.get("BoxSize", 0.0)))
         header["BoxSizeXYZ"] = np.asarray(header["BoxSizeXYZ"], dtype=np.float64).reshape(3)
+        entropy_ics = int(header.get("Flag_Entropy_ICs", 0)) == 1
 
-        parts = Particles.empty(int(counts.sum()))
+        parts = Particles.empty(int(counts[:N_TYPES].sum()))
+        present = {}
         start = 0
         for t in range(N_TYPES):
-            n = int(counts[t])
+            n = int(counts[t]) if t < counts.size else 0
             if n == 0:
                 continue
             gname = f"PartType{t}"
             if gname not in f:
                 raise ValueError(f"{path}: missing group {gname} ({n} particles in the header)")
             grp = f[gname]
+            present[t] = sorted(grp)
             sl = slice(start, start + n)
             parts.ptype[sl] = t
+
+            def load(name, target):
+                data = grp[name][...]
+                if data.shape != target[sl].shape:
+                    raise ValueError(f"{path}: dataset {gname}/{name} has shape {data.shape}, "
+                                     f"expected {target[sl].shape}")
+                target[sl] = data
+
             for fld in FIELDS:
                 if t not in fld.ptypes or fld.attr is None:
                     continue
                 if fld.name not in grp:
-                    if fld.name == "Masses" and masstable[t] != 0:
+                    if fld.name == "Masses" and t < masstable.size and masstable[t] != 0:
                         parts.mass[sl] = masstable[t]
                     elif fld.required:
                         raise ValueError(f"{path}: missing dataset {gname}/{fld.name}")
                     continue
-                data = grp[fld.name][...]
-                target = getattr(parts, fld.attr)
-                if data.shape != target[sl].shape:
-                    raise ValueError(f"{path}: dataset {gname}/{fld.name} has shape {data.shape},"
-                                     f" expected {target[sl].shape}")
-                target[sl] = data
-            if t == 0 and "Entropy" not in grp and "InternalEnergy" in grp:
-                u = np.zeros(parts.n)
-                u[sl] = grp["InternalEnergy"][...]
-                parts.extra["u"] = u
+                load(fld.name, getattr(parts, fld.attr))
+            if t == 0 and "InternalEnergy" in grp:
+                if entropy_ics and "Entropy" not in grp:
+                    load("InternalEnergy", parts.A)
+                    present[t].append("Entropy")
+                elif not entropy_ics:
+                    parts.extra["u"] = np.zeros(parts.n)
+                    load("InternalEnergy", parts.extra["u"])
             start += n
+    header["present"] = present
     return parts, header
