@@ -105,7 +105,10 @@ def build_ics(s: Setup, rundir: Path) -> None:
     thermal = {k: parts.extra.pop(k) for k in ("u", "A") if k in parts.extra}
     if len(thermal) != 1:
         raise RuntimeError(f"IC generator {name!r} must set exactly one of extra['u'], extra['A']")
-    source = s.ics["path"] if name == "file" else f"{cfile}: [ics]"
+    source = f"{cfile}: [ics]"
+    if name == "file":
+        source = Path(s.ics["path"]) if Path(s.ics["path"]).is_absolute() else \
+            Path(rundir) / s.ics["path"]
     try:
         check_particles(parts, thermal, dim=dim, box=s.box, periodic=sim["periodic"])
     except ValueError as exc:
@@ -176,7 +179,7 @@ class Outcome:
 class Run:
     """One invocation of `galsph run`: a fresh run, a --restart from the newest valid checkpoint,
     or a start --from-snapshot.  Checkpoints (DESIGN §4.5) every [restart] every_steps steps and
-    every_minutes of wall time, at the end, and when the run is asked to stop: SIGTERM/SIGINT,
+    every_minutes of wall time, at the start and the end, and when the run is asked to stop: SIGTERM/SIGINT,
     a file RUNDIR/STOP, --max-steps, or [restart] max_run_time about to run out."""
 
     def __init__(self, rundir, overrides=None, overwrite=False, quiet=False, restart=False,
@@ -433,6 +436,7 @@ class Run:
                 written.append(self.snapshot())
                 self.max_write_wall = wallclock.time() - w
                 self.energy_row()
+                self.checkpoint()          # so that --restart works from the first step on
             self.updates0 = self.integ.updates
             stopped = self._loop(written, wall0)
         except (HydroError, StateError) as exc:

@@ -217,8 +217,11 @@ def test_corrupt_newest_checkpoint_is_reported_and_the_previous_used(tmp_path, c
         max_steps=45).execute()
     found = ckpt.checkpoints(run / "output" / "restart")
     newest = found[0]
+    import h5py
+    with h5py.File(newest, "r") as f:
+        offset = f["particles/pos"].id.get_offset()
     data = bytearray(newest.read_bytes())
-    data[len(data) // 2] ^= 0xFF                      # one flipped byte deep in the arrays
+    data[offset + 1000] ^= 0x01                        # one flipped bit in the positions
     newest.write_bytes(bytes(data))
     with pytest.raises(ckpt.CheckpointError, match="checksum mismatch|unreadable"):
         ckpt.read_checkpoint(newest)
@@ -290,6 +293,7 @@ def _gadget_ics(path, n=400, u=1.5, **changes):
         h.attrs["Time"] = 0.0
         h.attrs["BoxSize"] = 1.0
         h.attrs["NumFilesPerSnapshot"] = fields.pop("files", 1)
+        h.attrs["Flag_Entropy_ICs"] = fields.pop("entropy_ics", 0)
         g = f.create_group("PartType0")
         for k, v in fields.items():
             if k.startswith("PartType"):
@@ -324,6 +328,14 @@ def test_gadget_ic_file_with_masstable_and_internal_energy(tmp_path):
     u = p.A * p.rho_bar ** (g - 1) / (g - 1)
     np.testing.assert_allclose(u, 1.5, rtol=1e-5)          # u -> A iterated for P-SPH
     assert np.all(p.h > 0)
+    # GADGET's Flag_Entropy_ICs = 1: the InternalEnergy block holds the entropy A
+    run2 = tmp_path / "g2"
+    run2.mkdir()
+    (run2 / "config.toml").write_text(GADGET_RUN)
+    _gadget_ics(run2 / "ics.hdf5", u=0.7, entropy_ics=1)
+    assert cli.main(["run", str(run2)]) == 0
+    p2, _ = read_snapshot(run2 / "output" / "snapshot_000.hdf5")
+    np.testing.assert_array_equal(p2.A, 0.7)
 
 
 BAD_ICS = {   # name: (changes to the GADGET file, expected message fragment)

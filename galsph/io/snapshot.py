@@ -310,7 +310,8 @@ def read_snapshot(path):
                     if fld.name == "Masses" and t < masstable.size and masstable[t] != 0:
                         parts.mass[sl] = masstable[t]
                     elif fld.required:
-                        raise ValueError(f"{path}: missing dataset {gname}/{fld.name}")
+                        why = (f" (and MassTable[{t}] = 0)" if fld.name == "Masses" else "")
+                        raise ValueError(f"{path}: missing dataset {gname}/{fld.name}{why}")
                     continue
                 load(fld.name, getattr(parts, fld.attr))
             if t == 0 and "InternalEnergy" in grp:
