@@ -1,4 +1,4 @@
-"""`galsph` command line: run, ics, info (DESIGN §4.2).
+"""`galsph` command line: run, ics, info, validate (DESIGN §4.2).
 
 Exit codes: 0 finished; 2 bad input (one line naming file, key and what is allowed);
 3 stopped cleanly before the end with a checkpoint (SIGTERM/SIGINT, a STOP file, --max-steps,
@@ -50,6 +50,15 @@ def main(argv=None) -> int:
                       help="start from a snapshot or GADGET/GIZMO HDF5 IC file, at its time")
     r.add_argument("--max-steps", type=int, default=0, metavar="N",
                    help="stop after N steps with a checkpoint (exit 3)")
+    r.add_argument("--scheme", choices=("pressure-entropy", "density-entropy"),
+                   help="shortcut for --set hydro.scheme=...; density-entropy also writes to "
+                        "output_density/ (unless [output] directory is set with --set)")
+    v = sub.add_parser("validate", help="run the validation problems, write PNGs, print the table")
+    v.add_argument("names", nargs="*", help="problems (default: all)")
+    v.add_argument("--level", choices=("smoke", "default"), default="default",
+                   help="smoke: tiny resolutions (seconds); default: the README table")
+    v.add_argument("--out", type=Path, default=Path("validation"), help="directory for the runs and PNGs")
+    v.add_argument("--rerun", action="store_true", help="rerun variants that are already complete")
     i = sub.add_parser("ics", help="write the initial conditions of RUNDIR only")
     i.add_argument("rundir", type=Path)
     i.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
@@ -63,6 +72,8 @@ def main(argv=None) -> int:
             return _run(args)
         if args.command == "ics":
             return _ics(args)
+        if args.command == "validate":
+            return _validate(args)
         return _info(args)
     except (ConfigError, ValueError) as exc:
         sys.stderr.write(f"galsph: {' '.join(str(exc).splitlines())}\n")     # one line
@@ -73,7 +84,12 @@ def _run(args):
     from .run import Run, RunError
     if args.max_steps < 0:
         raise ValueError(f"--max-steps {args.max_steps}: must be >= 0")
-    run = Run(args.rundir, _overrides(args.set), overwrite=args.overwrite, quiet=args.quiet,
+    sets = _overrides(args.set)
+    if args.scheme:
+        sets["hydro.scheme"] = args.scheme
+        if args.scheme == "density-entropy":
+            sets.setdefault("output.directory", "output_density")
+    run = Run(args.rundir, sets, overwrite=args.overwrite, quiet=args.quiet,
               restart=args.restart, from_snapshot=args.from_snapshot, max_steps=args.max_steps)
     try:
         out = run.execute()
@@ -91,6 +107,17 @@ def _run(args):
     last = f" (last: {out.written[-1].name})" if out.written else ""
     print(f"galsph: {len(out.written)} snapshots in {run.outdir}/{last}")
     return 0
+
+
+def _validate(args):
+    from .validate import table, validate
+    rows = validate(args.names, level=args.level, out=args.out, rerun=args.rerun,
+                    echo=lambda m: sys.stderr.write(m + "\n"))
+    text = table(rows)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / f"table_{args.level}.md").write_text(text + "\n")
+    print(text)
+    return 0 if all(r.ok is not False for r in rows) else 1
 
 
 def _ics(args):

@@ -5,7 +5,7 @@ support-radius guess and either `extra["A"]` (the entropy, when the problem is d
 pressures) or `extra["u"]` (the specific internal energy, when it is defined by energies; the
 run converts u to A consistently with the chosen scheme, iterating for pressure-entropy).
 """
-from . import file, shocks, spheres
+from . import file, flows, shocks, spheres
 
 PROBLEMS = {
     "riemann": (shocks.RIEMANN_SCHEMA, shocks.make_riemann),
@@ -13,5 +13,8 @@ PROBLEMS = {
     "noh": (shocks.NOH_SCHEMA, shocks.make_noh),
     "evrard": (spheres.EVRARD_SCHEMA, spheres.make_evrard),
     "plummer": (spheres.PLUMMER_SCHEMA, spheres.make_plummer),
+    "square": (flows.SQUARE_SCHEMA, flows.make_square),
+    "kelvin_helmholtz": (flows.KH_SCHEMA, flows.make_kelvin_helmholtz),
+    "gresho": (flows.GRESHO_SCHEMA, flows.make_gresho),
     "file": (file.FILE_SCHEMA, file.make_file),
 }

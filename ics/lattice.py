@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from galsph import kernels
+
 LATTICES = ("cubic", "bcc")
 
 
@@ -33,3 +35,18 @@ def lattice(lo, hi, counts, kind="cubic"):
 
 def points_per_cell(kind: str) -> int:
     return 1 if kind == "cubic" else 2
+
+
+def block(lo, hi, spacing, dim, kind):
+    """Lattice filling [lo, hi) with cells of about `spacing` (counts rounded per axis)."""
+    counts = [0, 0, 0]
+    for k in range(dim):
+        counts[k] = max(1, int(round((hi[k] - lo[k]) / spacing)))
+    pts = lattice(lo, hi, counts, kind)
+    cell = np.prod([(hi[k] - lo[k]) / counts[k] for k in range(dim)])
+    return pts, cell / points_per_cell(kind)
+
+
+def support_radius(number_density, n_ngb, dim):
+    """H with kappa_d H^d n = N_ngb."""
+    return (n_ngb / (kernels.kappa(dim) * number_density)) ** (1.0 / dim)

@@ -8,7 +8,7 @@ from galsph import kernels
 from galsph.config import Key, REQUIRED
 from galsph.particles import Particles
 
-from .lattice import LATTICES, lattice, points_per_cell
+from .lattice import LATTICES, block, support_radius
 
 _STATE = {
     "rho": Key("float", REQUIRED, min=0.0, exclusive_min=True),
@@ -53,11 +53,6 @@ NOH_SCHEMA = {
 }
 
 
-def _support(number_density, n_ngb, dim):
-    """H with kappa_d H^d n = N_ngb."""
-    return (n_ngb / (kernels.kappa(dim) * number_density)) ** (1.0 / dim)
-
-
 def lattice_kind(params, dim):
     """The lattice to use: 'auto' is bcc in 3D (a simple cubic lattice in a quasi-1D expansion
     keeps its transverse sheets, whose spacing grows as 1/rho while H grows only as rho^(-1/3),
@@ -66,16 +61,6 @@ def lattice_kind(params, dim):
     if kind == "auto":
         kind = "bcc" if dim == 3 else "cubic"
     return kind
-
-
-def _block(lo, hi, spacing, dim, kind):
-    """Lattice filling [lo, hi) with cells of about `spacing` (counts rounded per axis)."""
-    counts = [0, 0, 0]
-    for k in range(dim):
-        counts[k] = max(1, int(round((hi[k] - lo[k]) / spacing)))
-    pts = lattice(lo, hi, counts, kind)
-    cell = np.prod([(hi[k] - lo[k]) / counts[k] for k in range(dim)])
-    return pts, cell / points_per_cell(kind)
 
 
 def make_riemann(params, ctx) -> Particles:
@@ -100,7 +85,7 @@ def make_riemann(params, ctx) -> Particles:
         lo[0], hi[0] = x0, x0 + half
         for k in range(1, dim):
             hi[k] = box[k]
-        pts, vol = _block(lo, hi, a, dim, lattice_kind(params, dim))
+        pts, vol = block(lo, hi, a, dim, lattice_kind(params, dim))
         n = len(pts)
         pos.append(pts)
         mass.append(np.full(n, state["rho"] * vol))
@@ -108,7 +93,7 @@ def make_riemann(params, ctx) -> Particles:
         v[:, 0] = state["v"]
         vel.append(v)
         A.append(np.full(n, state["P"] / state["rho"] ** gamma))
-        h.append(np.full(n, _support(1.0 / vol, ctx["n_ngb"], dim)))
+        h.append(np.full(n, support_radius(1.0 / vol, ctx["n_ngb"], dim)))
     parts = Particles.gas(np.concatenate(pos), np.concatenate(vel), np.concatenate(mass),
                           h=np.concatenate(h))
     parts.extra["A"] = np.concatenate(A)
@@ -122,14 +107,14 @@ def make_sedov(params, ctx) -> Particles:
     lo = np.zeros(3)
     hi = np.zeros(3)
     hi[:dim] = box[:dim]
-    pts, vol = _block(lo, hi, 1.0 / params["resolution"], dim, lattice_kind(params, dim))
+    pts, vol = block(lo, hi, 1.0 / params["resolution"], dim, lattice_kind(params, dim))
     n = len(pts)
     m = params["rho"] * vol
     parts = Particles.gas(pts, np.zeros((n, 3)), np.full(n, m),
-                          h=np.full(n, _support(1.0 / vol, ctx["n_ngb"], dim)))
+                          h=np.full(n, support_radius(1.0 / vol, ctx["n_ngb"], dim)))
     u = np.full(n, params["P"] / ((gamma - 1.0) * params["rho"]))
     n_inj = params["inject_ngb"] or ctx["n_ngb"]
-    H = _support(1.0 / vol, n_inj, dim)
+    H = support_radius(1.0 / vol, n_inj, dim)
     centre = 0.5 * hi
     r = np.sqrt(np.sum((pts - centre) ** 2, axis=1))
     kid = kernels.KERNELS["cubic"]
@@ -149,7 +134,7 @@ def make_noh(params, ctx) -> Particles:
     lo = np.zeros(3)
     hi = np.zeros(3)
     hi[:dim] = box[:dim]
-    pts, vol = _block(lo, hi, 1.0 / params["resolution"], dim, lattice_kind(params, dim))
+    pts, vol = block(lo, hi, 1.0 / params["resolution"], dim, lattice_kind(params, dim))
     d = pts - 0.5 * hi
     r = np.sqrt(np.sum(d ** 2, axis=1))
     if params["radius"] > 0:
@@ -160,6 +145,6 @@ def make_noh(params, ctx) -> Particles:
     n = len(pts)
     vel = -params["v"] * d / np.where(r > 0, r, 1.0)[:, None]
     parts = Particles.gas(pts, vel, np.full(n, params["rho"] * vol),
-                          h=np.full(n, _support(1.0 / vol, ctx["n_ngb"], dim)))
+                          h=np.full(n, support_radius(1.0 / vol, ctx["n_ngb"], dim)))
     parts.extra["A"] = np.full(n, params["P"] / params["rho"] ** ctx["gamma"])
     return parts

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from galsph.exact import riemann_solution, sedov_profile, sedov_xi0, shock_radius, star_state
+from galsph.exact.kh_linear import (growth_rate, rayleigh_broken_line, shear_layer_grid, shear_layer_growth_rate,
+                                    shear_layer_profile, vortex_sheet_growth_rate)
 
 GAMMA = 1.4
 
@@ -179,3 +181,138 @@ def test_sedov_profile_shape_gamma53_3d():
     np.testing.assert_array_equal(outside["rho"], rho0)
     np.testing.assert_array_equal(outside["P"], 0.0)
     np.testing.assert_array_equal(outside["u"], 0.0)
+
+
+# ----------------------------------------------------------------------------- Kelvin-Helmholtz
+
+# SWIFT KelvinHelmholtzGrowthRate_2D: rho0 = 1, P0 = 2.5, gamma = 5/3, U = +-0.5, ramp half-width d
+KH_K, KH_D, KH_U0 = 4.0 * np.pi, 0.0317, 0.5
+KH_C = np.sqrt(5.0 / 3.0 * 2.5)
+
+
+def _p0(c):  # pressure giving sound speed c at rho0 = 1, gamma = 5/3
+    return 0.6 * c * c
+
+
+def _vortex_sheet_dispersion(omega, k, U0, c):
+    """(omega - k U0)^2 / kappa_+ + (omega + k U0)^2 / kappa_-, principal sqrt (decaying modes)."""
+    a, b = (omega - k * U0) ** 2, (omega + k * U0) ** 2
+    return a / np.sqrt(k * k - a / c ** 2 + 0j) + b / np.sqrt(k * k - b / c ** 2 + 0j)
+
+
+@pytest.mark.parametrize("kd", [0.05, 0.2, 0.4, 0.6])
+def test_broken_line_formula_solves_matching_conditions(kd):
+    """Exact ramp solutions p = (aW -+ 1) exp(+-aW), a = kd/U0, matched to exp(-+k y) outside."""
+    k, U0 = kd / KH_D, KH_U0
+    a = kd / U0
+
+    def det(cph):
+        rows = []
+        for W, kap in ((U0 - cph, -k), (-U0 - cph, k)):  # p' = kap p at the top / bottom kink
+            p = np.array([(a * W - 1.0) * np.exp(a * W), (a * W + 1.0) * np.exp(-a * W)])
+            dp = np.array([a * a * W * np.exp(a * W), -a * a * W * np.exp(-a * W)]) * U0 / KH_D
+            rows.append(dp - kap * p)
+        return np.linalg.det(np.array(rows))
+
+    cph = 1j * rayleigh_broken_line(k, KH_D, U0) / k
+    assert abs(det(cph)) < 1e-9 * abs(det(0.9 * cph))
+    assert abs(det(cph)) < 1e-9 * abs(det(1.1 * cph))
+
+
+@pytest.mark.parametrize("kd", [0.05, 0.2, 0.4, 0.6])
+def test_kh_incompressible_limit_is_broken_line(kd):
+    k = kd / KH_D
+    exact = rayleigh_broken_line(k, KH_D, KH_U0)
+    assert shear_layer_growth_rate(k, KH_D, KH_U0, P0=np.inf, two_layers=False) == pytest.approx(exact, rel=1e-8)
+    # finite, large sound speed (M = 4e-4): compressibility corrections are O(M^2)
+    assert shear_layer_growth_rate(k, KH_D, KH_U0, P0=_p0(1.25e3), two_layers=False) == pytest.approx(exact,
+                                                                                                      rel=1e-5)
+
+
+def test_kh_matrix_solver_incompressible_limit():
+    """Independent grid eigen-solver, Mach 0.01, box 2 (layers 1 apart, coupling ~1e-5) vs formula."""
+    box, c = 2.0, 100.0 * KH_U0
+    y = shear_layer_grid(KH_D, 16, 96, box)
+    sigma = growth_rate(KH_K, y, shear_layer_profile(y, KH_D, KH_U0, box), c, period=box,
+                        guess=1j * rayleigh_broken_line(KH_K, KH_D, KH_U0))
+    assert sigma == pytest.approx(rayleigh_broken_line(KH_K, KH_D, KH_U0), rel=2e-3)
+
+
+@pytest.mark.parametrize("mach", [0.1, 0.245, 0.5, 1.0, 1.3])
+def test_vortex_sheet_growth_rate_solves_dispersion_relation(mach):
+    k, U0 = KH_K, KH_U0
+    c = U0 / mach
+    sigma = vortex_sheet_growth_rate(k, U0, c)
+    assert 0.0 < sigma < k * U0
+    scale = k * U0 ** 2
+    assert abs(_vortex_sheet_dispersion(1j * sigma, k, U0, c)) < 1e-12 * scale
+    # D is real on the imaginary omega axis and changes sign at the root
+    lo, hi = _vortex_sheet_dispersion(0.95j * sigma, k, U0, c), _vortex_sheet_dispersion(1.05j * sigma, k, U0, c)
+    assert abs(lo.imag) < 1e-12 * scale and lo.real * hi.real < 0.0
+
+
+def test_vortex_sheet_limits():
+    assert vortex_sheet_growth_rate(KH_K, KH_U0, np.inf) == KH_K * KH_U0
+    assert vortex_sheet_growth_rate(KH_K, KH_U0, 1e4) == pytest.approx(KH_K * KH_U0, rel=1e-8)
+    # stabilised for Delta U = 2 U0 > 2 sqrt(2) c: no root on the imaginary axis
+    c = KH_U0 / 1.5
+    assert vortex_sheet_growth_rate(KH_K, KH_U0, c) == 0.0
+    D = _vortex_sheet_dispersion(1j * KH_K * KH_U0 * np.linspace(1e-3, 1.0, 200), KH_K, KH_U0, c)
+    assert np.all(D.real < 0.0) and np.all(np.abs(D.imag) < 1e-12 * np.abs(D))
+
+
+@pytest.mark.parametrize("mach", [0.1, 0.245, 0.5, 0.8])
+def test_kh_thin_layer_tends_to_vortex_sheet(mach):
+    c = KH_U0 / mach
+    sheet = vortex_sheet_growth_rate(KH_K, KH_U0, c)
+    s1, s2 = (shear_layer_growth_rate(KH_K, d, KH_U0, P0=_p0(c), two_layers=False) for d in (1e-4, 2e-4))
+    assert s1 == pytest.approx(sheet, rel=5e-3)  # sigma = sheet (1 - O(k d))
+    assert s1 < sheet
+    assert 2.0 * s1 - s2 == pytest.approx(sheet, rel=2e-5)  # linear extrapolation to d = 0
+
+
+def test_kh_matrix_solver_converges_to_shooting():
+    sigma = shear_layer_growth_rate(KH_K, KH_D, KH_U0)  # both layers, most unstable mode
+    # dense solve: every mode of the coarse grid; the fastest is stationary and near the shooting root
+    y = shear_layer_grid(KH_D, 8, 24)
+    omega = growth_rate(KH_K, y, shear_layer_profile(y, KH_D, KH_U0), KH_C, return_omega=True)
+    assert omega.imag == pytest.approx(sigma, rel=3e-3)
+    assert abs(omega.real) < 1e-9 * sigma
+    errors = []
+    for n_layer in (16, 32, 64):
+        y = shear_layer_grid(KH_D, n_layer, 3 * n_layer)
+        errors.append(growth_rate(KH_K, y, shear_layer_profile(y, KH_D, KH_U0), KH_C, guess=omega) - sigma)
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all((ratios > 3.6) & (ratios < 4.4))  # second order
+    assert abs(errors[-1]) < 5e-5 * sigma
+
+
+def test_kh_stable_beyond_cutoff():
+    k = 0.8 / KH_D  # k d = 0.8 > 0.6392
+    assert rayleigh_broken_line(k, KH_D, KH_U0) == 0.0
+    assert shear_layer_growth_rate(k, KH_D, KH_U0, P0=np.inf, two_layers=False) == 0.0
+    assert shear_layer_growth_rate(k, KH_D, KH_U0) == 0.0
+    y = shear_layer_grid(KH_D, 8, 24)
+    for kd in (0.8, 0.62):  # compressibility moves the cut-off below k d = 0.62 (at M = 0.245)
+        assert growth_rate(kd / KH_D, y, shear_layer_profile(y, KH_D, KH_U0), KH_C) < 1e-8 * KH_K * KH_U0
+    assert shear_layer_growth_rate(0.62 / KH_D, KH_D, KH_U0) == 0.0
+    assert shear_layer_growth_rate(0.62 / KH_D, KH_D, KH_U0, P0=np.inf, two_layers=False) == pytest.approx(
+        rayleigh_broken_line(0.62 / KH_D, KH_D, KH_U0), rel=1e-8)
+
+
+def test_kh_two_layer_coupling():
+    single = shear_layer_growth_rate(KH_K, KH_D, KH_U0, two_layers=False)
+    even, odd = (shear_layer_growth_rate(KH_K, KH_D, KH_U0, parity=p) for p in ("even", "odd"))
+    assert even < single < odd and odd - even < 0.02 * single
+    # splitting ~ exp(-kappa (box/2 - 2d)): the layers decouple in a tall box
+    far = [shear_layer_growth_rate(KH_K, KH_D, KH_U0, box=3.0, parity=p) for p in ("even", "odd")]
+    np.testing.assert_allclose(far, single, rtol=1e-6)
+
+
+def test_kh_swift_setup_numbers():
+    assert KH_K * KH_D == pytest.approx(0.39835, rel=1e-5)
+    assert rayleigh_broken_line(KH_K, KH_D, KH_U0) == pytest.approx(3.17327, rel=1e-5)
+    assert shear_layer_growth_rate(KH_K, KH_D, KH_U0, two_layers=False) == pytest.approx(2.91307, rel=1e-5)
+    assert shear_layer_growth_rate(KH_K, KH_D, KH_U0) == pytest.approx(2.93335, rel=1e-5)  # odd mode
+    assert shear_layer_growth_rate(KH_K, KH_D, KH_U0, parity="even") == pytest.approx(2.89260, rel=1e-5)
+    assert vortex_sheet_growth_rate(KH_K, KH_U0, KH_C) == pytest.approx(5.93602, rel=1e-5)

@@ -1,0 +1,59 @@
+"""Smoke test of the validation suite (`galsph validate --level smoke`): every problem at a tiny
+resolution, with loose tolerances that a wrong scheme still fails."""
+import numpy as np
+import pytest
+
+from galsph import cli
+from galsph.validate import PROBLEMS, validate
+
+
+@pytest.fixture(scope="module")
+def rows(tmp_path_factory):
+    out = tmp_path_factory.mktemp("validation")
+    rows = validate(level="smoke", out=out, echo=lambda m: None)
+    rows.append(out)
+    return rows
+
+
+def _rows(rows, problem):
+    return [r for r in rows[:-1] if r.problem == problem]
+
+
+def test_every_problem_reports_and_plots(rows):
+    out = rows[-1]
+    assert {r.problem for r in rows[:-1]} == set(PROBLEMS)
+    for png in ("square.png", "kh_growth.png", "gresho.png"):
+        assert (out / png).stat().st_size > 10000, png
+
+
+def test_square_psph_pressure_blip_much_smaller_than_density_sph(rows):
+    r = _rows(rows, "square")[0]
+    assert r.ok, r.data                      # >= 5x smaller mean |P - P0|/P0 at the edge
+    assert r.data["density SPH"] > 0.2       # the density-SPH blip is really there
+
+
+def test_galilean_invariance_to_round_off(rows):
+    r = _rows(rows, "galilean")[0]
+    for scheme in ("P-SPH", "density SPH"):
+        assert r.data[scheme]["dv"] < 1e-9 and r.data[scheme]["dx"] < 1e-9, r.data
+
+
+def test_kh_growth_rate_near_linear_theory(rows):
+    r = _rows(rows, "kh_growth")[0]
+    d = r.data
+    # 32^2 barely resolves the layer (d = 1 spacing): loose, but no growth or a wrong sign fails
+    assert 0.6 < d["sigma"] / d["sigma_theory"] < 1.5, d
+    # uniform density and entropy: the two schemes are the same scheme
+    assert d["sigma_density"] == pytest.approx(d["sigma"], rel=0.02)
+
+
+def test_gresho_errors_small_and_smaller_with_the_wendland_kernel(rows):
+    by_kernel = {r.data["kernel"]: r.data for r in _rows(rows, "gresho")}
+    cubic, wc4 = by_kernel["cubic/20"], by_kernel["wendland_c4/50"]
+    assert np.all(np.array(wc4["l1"]) < np.array(cubic["l1"]))
+    assert max(cubic["l1"]) < 0.05 and max(wc4["l1"]) < 0.01
+
+
+def test_validate_cli_rejects_unknown_problem(capsys):
+    assert cli.main(["validate", "nonsense", "--level", "smoke"]) == 2
+    assert "unknown validation problem 'nonsense'" in capsys.readouterr().err
