@@ -80,7 +80,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "kernel": Key("str", "cubic", choices=("cubic", "quintic", "wendland_c2", "wendland_c4")),
         "n_ngb": _num(0.0, 1000.0, default=0.0, help="0 = the kernel's default"),
         "gamma": _num(1.0, 10.0, default=5.0 / 3.0, excl=True),
-        "viscosity": Key("str", "cullen-dehnen", choices=("cullen-dehnen", "monaghan-balsara")),
+        "viscosity": Key("str", "cullen-dehnen",
+                         choices=("cullen-dehnen", "monaghan-balsara", "constant"),
+                         help="constant: alpha everywhere (no switch, no Balsara factor)"),
         "alpha": _num(0.0, 10.0, default=0.8, help="Monaghan-Balsara alpha (Cullen-Dehnen "
                                                    "starts at alpha_min)"),
         "alpha_min": _num(0.0, 10.0, default=0.05),
@@ -126,6 +128,16 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "basename": Key("str", "snapshot"),
         "energy_every": _num(1, default=1, kind="int"),
         "progress": Key("bool", True, help="progress line on the terminal (also --quiet)"),
+    },
+    "potential": {
+        "type": Key("str", "none", choices=("none", "point_mass", "hernquist")),
+        "M": Key("float", 1.0, min=0.0, exclusive_min=True, help="mass (code units)"),
+        "G": Key("float", 0.0, min=0.0, help="gravitational constant; 0 = the physical value"),
+        "softening": Key("float", 0.0, min=0.0, help="point_mass: Plummer softening length"),
+        "a": Key("float", 1.0, min=0.0, exclusive_min=True, help="hernquist: scale radius"),
+        "centre": Key("floats", [], help="position of the centre (default: the box centre)"),
+        "timestep_fraction": Key("float", 0.01, min=0.0, max=1.0, exclusive_min=True,
+                                 help="dt <= this fraction of the local orbital period"),
     },
     "restart": {
         "every_minutes": _num(0.0, default=60.0, help="checkpoint every this many minutes of "
@@ -240,6 +252,7 @@ class Config:
     time: MappingProxyType
     gravity: MappingProxyType
     output: MappingProxyType
+    potential: MappingProxyType
     restart: MappingProxyType
     ics: MappingProxyType          # raw; validated by the problem's own schema in run.py
 
@@ -293,6 +306,10 @@ def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
     if grav["on"] and grav["softening"]["gas"] <= 0:
         raise ConfigError(f"{file}: [gravity] softening.gas = {grav['softening']['gas']:g}: must "
                           "be > 0 when gravity is on (spline support length)")
+    centre = sections["potential"]["centre"]
+    if centre and len(centre) != sim["dimensions"]:
+        raise ConfigError(f"{file}: [potential] centre = {_toml_repr(centre)}: must have one "
+                          f"entry per dimension (dimensions = {sim['dimensions']})")
     d = sections["output"]["directory"]
     if not d or Path(d).is_absolute() or ".." in Path(d).parts or Path(d) == Path("."):
         raise ConfigError(f"{file}: [output] directory = {_toml_repr(d)}: must be a relative "

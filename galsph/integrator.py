@@ -100,9 +100,11 @@ class Integrator:
         p.v_sig[:] = 2.0 * p.c
         gas = self.gas
         self.hydro.force(p, self.tree, gas)
-        self._gravity(np.ones(p.n, np.bool_))
+        everyone = np.ones(p.n, np.bool_)
+        p.acc[~gas] = 0.0                     # collisionless: no hydro part
+        self._gravity(everyone)
         for src in self.sources:              # accelerations and rates at t_begin (no change: dt = 0)
-            src.apply(p, gas, np.zeros(p.n), self)
+            src.apply(p, everyone, np.zeros(p.n), self)
         if self.u_min > 0:
             p.A[gas] = np.maximum(p.A[gas], self.hydro.entropy_floor(p, gas, self.u_min))
         p.vel_full[:] = p.vel
@@ -285,10 +287,11 @@ class Integrator:
         self.hydro.density(p, self.tree, active_gas, dt=step_dt)
         treemod.refit_hmax(self.tree, p.h)
         self.hydro.force(p, self.tree, active_gas)
+        ia = np.flatnonzero(active)             # index arrays: cheap when few are active
+        p.acc[ia[p.ptype[ia] != 0]] = 0.0       # collisionless: no hydro part
         self._gravity(active)
         for src in self.sources:
             src.apply(p, active, step_dt, self)
-        ia = np.flatnonzero(active)             # index arrays: cheap when few are active
         self._close_kick(ia)
         n_woken = 0
         kicked = ia
@@ -306,13 +309,13 @@ class Integrator:
         return dt
 
     def _gravity(self, active):
-        """Add self-gravity to the accelerations of the active particles (hydro already set)."""
+        """Add self-gravity to the accelerations of the active particles (hydro already set,
+        zero for collisionless ones)."""
         if self.gravity is None:
             return
         p = self.parts
         self.gravity.accelerations(p, self.tree, active, p.acc_grav, p.pot)
         ia = np.flatnonzero(active)
-        p.acc[ia[p.ptype[ia] != 0]] = 0.0       # collisionless: no hydro part
         p.acc[ia] += p.acc_grav[ia]
 
     def _update_tree(self, n_active, n):
@@ -404,5 +407,7 @@ class Integrator:
         ekin = 0.5 * float(np.sum(p.mass * np.sum(p.vel ** 2, axis=1)))
         eth = self.hydro.thermal_energy(p)
         epot = 0.0 if self.gravity is None else self.gravity.potential_energy(p, self.tree)
+        epot += sum(src.potential_energy(p) for src in self.sources
+                    if hasattr(src, "potential_energy"))
         mom = np.sum(p.mass[:, None] * p.vel, axis=0)
         return ekin, eth, epot, mom

@@ -38,6 +38,7 @@ class Setup:
     box: np.ndarray
     parts: object = None     # from build_ics (not on --restart)
     thermal: dict = None     # {"u": array} or {"A": array}
+    sources: dict = None     # physics section name -> source term (galsph.physics.MODULES)
 
 
 def _problems():
@@ -76,7 +77,21 @@ def configure(rundir: Path, overrides: dict | None = None, raw: dict | None = No
                      viscosity_decay=hyd["viscosity_decay"], h_tolerance=hyd["h_tolerance"],
                      h_max_iterations=hyd["h_max_iterations"], h_min=hyd["h_min"],
                      h_max=hyd["h_max"] or np.inf)
-    return Setup(cfg, dict(cfg.ics), hp, period, box)
+    s = Setup(cfg, dict(cfg.ics), hp, period, box)
+    s.sources = make_sources(cfg, dim, box)
+    return s
+
+
+def make_sources(cfg, dim, box) -> dict:
+    """The configured physics modules: {section name: source term}."""
+    from galsph.physics import MODULES      # registry read by the run layer only (DESIGN §1)
+    ctx = {"dim": dim, "box": box, "G_physical": units.G_CODE}
+    out = {}
+    for name, factory in MODULES.items():
+        src = factory(getattr(cfg, name), ctx)
+        if src is not None:
+            out[name] = src
+    return out
 
 
 def build_ics(s: Setup, rundir: Path) -> None:
@@ -95,7 +110,8 @@ def build_ics(s: Setup, rundir: Path) -> None:
     dim = s.hydro_params.dim
     ctx = {"dim": dim, "box": s.box, "gamma": s.hydro_params.gamma, "n_ngb": s.hydro_params.n_ngb,
            "seed": sim["seed"], "rundir": Path(rundir), "periodic": sim["periodic"],
-           "period": s.period, "scheme": s.hydro_params.scheme}
+           "period": s.period, "scheme": s.hydro_params.scheme,
+           "potential": s.sources.get("potential")}
     try:
         parts = make(s.ics, ctx)
     except ICFileError as exc:                          # names the IC file itself
@@ -418,7 +434,8 @@ class Run:
         self.integ = Integrator(s.parts, hydro, s.period, courant=tm["courant"],
                                 dt_max=tm["dt_max"] or (t1 - t0), dt_min=tm["dt_min"],
                                 t_begin=t0, individual=tm["individual"], limiter=tm["limiter"],
-                                u_min=u_min, gravity=self.gravity(), eta_grav=tm["eta_grav"])
+                                u_min=u_min, gravity=self.gravity(), eta_grav=tm["eta_grav"],
+                                sources=list(s.sources.values()))
         written = []
         handlers = {}
         if threading.current_thread() is threading.main_thread():

@@ -73,22 +73,46 @@ def report_square(prob, dirs, out, level):
 
 
 def report_galilean(prob, dirs, out, level):
-    rows = []
-    for scheme, (a, b) in {"P-SPH": ("P-SPH", "P-SPH boosted"),
-                           "density SPH": ("density SPH", "density SPH boosted")}.items():
-        pa, ha = read_snapshot(_last(dirs[a]))
-        pb, hb = read_snapshot(_last(dirs[b]))
-        boost = prob.variants[b]["ics.velocity"]
-        c = np.sqrt(5.0 / 3.0 * 2.5)              # sound speed of the outer gas, the flow scale
-        d = V.galilean_difference(pa, pb, ha, boost, c)
-        rows.append((scheme, d, ha["Time"]))
-    (_, dp, t), (_, dd, _) = rows
-    ok = max(dp["dv"], dp["dx"]) < 1e-6
-    return [Row("galilean", f"square boosted by (142.3, -31.4): max abs(dv)/c, t = {t:g}",
-                f"{dp['dv']:.2g}", f"{dd['dv']:.2g}", "< 1e-6 (round-off)", ok,
-                {"P-SPH": dp, "density SPH": dd}),
-            Row("galilean", f"same, max abs(dx)/L, t = {t:g}", f"{dp['dx']:.2g}",
-                f"{dd['dx']:.2g}", "< 1e-6", ok)]
+    """The boosted square, shifted back, against the unboosted one, beside the unboosted one
+    against a copy displaced by 1e-13 lattice spacings: the chaotic particle dynamics amplify
+    any round-off-sized difference at the same rate, so the boost adds nothing if the two
+    curves agree."""
+    c = np.sqrt(5.0 / 3.0 * 2.5)                  # sound speed of the outer gas, the flow scale
+    curves, rows = {}, []
+    pairs = {"P-SPH boosted": ("P-SPH", "P-SPH boosted", BOOST),
+             "density SPH boosted": ("density SPH", "density SPH boosted", BOOST),
+             "P-SPH displaced 1e-13": ("P-SPH", "P-SPH displaced", [0.0, 0.0])}
+    for name, (a, b, boost) in pairs.items():
+        if b not in dirs:
+            continue
+        pts = []
+        for (t, pa), (_, pb) in zip(V.snapshots(Path(dirs[a]) / "output"),
+                                    V.snapshots(Path(dirs[b]) / "output")):
+            A, hA = read_snapshot(pa)
+            B, _ = read_snapshot(pb)
+            if name.endswith("1e-13"):             # same frame: compare directly
+                d = V.galilean_difference(A, B, hA, [0.0, 0.0], c)
+            else:
+                d = V.galilean_difference(A, B, hA, boost, c)
+            pts.append((t, d["dv"], d["dx"]))
+        curves[name] = np.array(pts)
+    V.galilean_plot(curves, out / "galilean.png")
+    t_end = curves["P-SPH boosted"][-1, 0]
+    res = prob.levels.get(level, {}).get("ics.resolution", prob.variants["P-SPH"]["ics.resolution"])
+    dp, dd = curves["P-SPH boosted"][-1], curves["density SPH boosted"][-1]
+    ok = max(dp[1], dp[2], dd[1], dd[2]) < 1e-6
+    rows.append(Row("galilean", f"square {res}^2 boosted by (142.3, -31.4), shifted back: max "
+                    f"abs(dv)/c; max abs(dx)/L at t = {t_end:g}", f"{dp[1]:.2g}; {dp[2]:.2g}",
+                    f"{dd[1]:.2g}; {dd[2]:.2g}", "< 1e-6", ok,
+                    {"P-SPH": {"dv": dp[1], "dx": dp[2]}, "density SPH": {"dv": dd[1], "dx": dd[2]}}))
+    if "P-SPH displaced 1e-13" in curves:
+        ref = curves["P-SPH displaced 1e-13"]
+        ratio = curves["P-SPH boosted"][1:, 1] / np.maximum(ref[1:, 1], 1e-300)
+        rows.append(Row("galilean", "boosted vs unboosted over displaced (1e-13 spacings) vs "
+                        "unboosted, max abs(dv) ratio over t", f"{ratio.min():.2g}-{ratio.max():.2g}",
+                        "", "~1: the boost acts like round-off", bool(ratio.max() < 100),
+                        {"ratio": ratio}))
+    return rows
 
 
 def report_kh_growth(prob, dirs, out, level):
@@ -101,21 +125,18 @@ def report_kh_growth(prob, dirs, out, level):
                                                   ics["rho_in"], ics["P"], 5.0 / 3.0)
     series, rows = {}, []
     for label, d in dirs.items():
-        t, e = V.vertical_kinetic_energy(Path(d) / "output")
-        e_ref = 0.5 * U0 ** 2                   # kinetic energy of the shear flow (unit mass)
-        sigma, t0, t1 = V.fit_growth(t, e, e_ref=e_ref)
-        series[label] = (t, e, sigma, t0, t1)
+        series[label] = V.kh_growth_series(Path(d) / "output", ics["mode"], U0)
     V.kh_growth_plot(series, sigma_lin, out / "kh_growth.png")
-    for label, (t, e, sigma, t0, t1) in series.items():
+    for label, (t, e, em, sigma, t0, t1) in series.items():
         if not label.startswith("P-SPH"):
             continue
         other = series.get(label.replace("P-SPH", "density SPH"))
         err = sigma / sigma_lin - 1
         rows.append(Row("kh_growth", f"growth rate sigma ({label[6:] or '128'}^2), fit "
                         f"t = {t0:.2f}-{t1:.2f}", f"{sigma:.3f} ({100 * err:+.1f} %)",
-                        f"{other[2]:.3f}" if other else "", f"{sigma_lin:.3f} (linear theory)",
+                        f"{other[3]:.3f}" if other else "", f"{sigma_lin:.3f} (linear theory)",
                         abs(err) < 0.10 if "256" in label else None,
-                        {"sigma": sigma, "sigma_density": other[2] if other else None,
+                        {"sigma": sigma, "sigma_density": other[3] if other else None,
                          "sigma_theory": sigma_lin}))
     return rows
 
@@ -141,22 +162,59 @@ def report_gresho(prob, dirs, out, level):
 
 
 BOOST = [142.3, -31.4]
+
+
+def report_keplerian(prob, dirs, out, level):
+    results, rows = {}, []
+    for label, d in dirs.items():
+        results[label] = V.disk_series(Path(d) / "output")
+    V.disk_plot(results, out / "keplerian.png")
+    summary = {}
+    for label, (t, f, last, _, _) in results.items():
+        orbits, intact = V.orbits_survived(t, f)
+        inner = (last["r"] > 0.75) & (last["r"] < 1.75)
+        summary[label] = (orbits, intact, float(f[-1]),
+                          float(np.nanmax(np.abs(last["j_rel"][inner]))))
+    cd, const, dens = (summary[k] for k in ("P-SPH", "P-SPH constant alpha", "density SPH"))
+
+    def fmt(s):
+        return f"{s[0]:.1f}{'+' if s[1] else ''} orbits (circular fraction {s[2]:.2f} at the end)"
+    rows.append(Row("keplerian", "orbits with >= 80 % of the ring on circular orbits (+: to the "
+                    "end of the run)", f"{fmt(cd)}; constant alpha = 1: {fmt(const)}", fmt(dens),
+                    "CD10 survives longer than constant viscosity", cd[0] > const[0] or
+                    (cd[1] and cd[2] > const[2]),
+                    {"cd": cd, "constant": const, "density": dens}))
+    rows.append(Row("keplerian", "max abs(j/j_K - 1), 0.75 < r < 1.75, at the end",
+                    f"{cd[3]:.3g}; constant alpha: {const[3]:.3g}", f"{dens[3]:.3g}", "0"))
+    return rows
+
+
+GALILEAN = {"ics.resolution": 32, "output.interval": 0.1, "output.times": []}
 PROBLEMS = {
     "square": Problem("square", {"P-SPH": {}, "density SPH": DENSITY}, report_square,
                       {"smoke": {"ics.resolution": 24, "simulation.t_end": 0.25,
                                  "output.times": []}}),
-    "galilean": Problem("square", {"P-SPH": {}, "density SPH": DENSITY,
-                                   "P-SPH boosted": {"ics.velocity": BOOST},
-                                   "density SPH boosted": DENSITY | {"ics.velocity": BOOST}},
+    "galilean": Problem("square", {k: v | GALILEAN for k, v in
+                                   {"P-SPH": {}, "density SPH": DENSITY,
+                                    "P-SPH boosted": {"ics.velocity": BOOST},
+                                    "density SPH boosted": DENSITY | {"ics.velocity": BOOST},
+                                    "P-SPH displaced": {"ics.jitter": 1e-13}}.items()},
                         report_galilean,
                         {"smoke": {"ics.resolution": 16, "simulation.t_end": 0.1,
-                                   "output.times": []}}),
+                                   "output.interval": 0.05}}),
     "kh_growth": Problem("kh_growth", {"P-SPH": {}, "density SPH": DENSITY,
                                        "P-SPH 256": {"ics.resolution": 256,
                                                      "output.interval": 0.1}},
                          report_kh_growth,
                          {"smoke": {"ics.resolution": 32, "simulation.t_end": 1.0,
                                     "output.interval": 0.1, "ics.amplitude": 0.01}}),
+    "keplerian": Problem("keplerian", {"P-SPH": {}, "P-SPH constant alpha":
+                                       {"hydro.viscosity": "constant", "hydro.alpha": 1.0},
+                                       "density SPH": DENSITY},
+                         report_keplerian,
+                         {"smoke": {"ics.resolution": 12, "simulation.t_end": 2 * np.pi,
+                                    "output.interval": np.pi,
+                                    "potential.timestep_fraction": 0.03}}),
     "gresho": Problem("gresho", {f"{k} {n}": kv | {"ics.resolution": n}
                                  for k, kv in (("cubic/20", {}),
                                                ("wendland_c4/50",

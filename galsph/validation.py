@@ -113,15 +113,46 @@ def galilean_difference(a, b, header, boost, scale):
             "dv": float(np.abs(dv[:, :dim]).max() / scale)}
 
 
+def galilean_plot(curves, path):
+    """curves: {label: [[t, dv, dx], ...]} -> semilog difference against time."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for i, (label, pts) in enumerate(curves.items()):
+        ok = pts[:, 1] > 0
+        ax.semilogy(pts[ok, 0], pts[ok, 1], "o-", ms=3, color=COLOURS[i % len(COLOURS)],
+                    label=label)
+    ax.axhline(1e-6, color="k", ls=":", lw=0.8)
+    ax.set_xlabel("t")
+    ax.set_ylabel("max |dv| / c against the unboosted run")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 # -- Kelvin-Helmholtz growth ---------------------------------------------------------------------
-def vertical_kinetic_energy(outdir):
-    """t and E_y = sum 1/2 m v_y^2 of every snapshot of an output directory."""
-    t, e = [], []
+def mode_amplitude(parts, header, mode):
+    """Amplitude of the seeded mode of v_y at the layers (McNally et al. 2012, eq. 7-10 with
+    mass weights): A = 2 |sum m w v_y exp(-i k x)| / sum m w, w = exp(-k |y - y_layer|) (the
+    decay of the linear eigenfunction away from the nearest layer), k = 2 pi mode / L_x."""
+    box = np.asarray(header["BoxSizeXYZ"], dtype=np.float64)
+    x = np.mod(parts.pos[:, 0], box[0])
+    y = np.mod(parts.pos[:, 1], box[1]) / box[1]
+    k = 2 * np.pi * mode / box[0]
+    w = parts.mass * np.exp(-k * box[1] * np.minimum(np.abs(y - 0.25), np.abs(y - 0.75)))
+    z = np.sum(w * parts.vel[:, 1] * np.exp(-1j * k * x))
+    return 2.0 * abs(z) / np.sum(w)
+
+
+def vertical_energies(outdir, mode):
+    """t, E_y = sum 1/2 m v_y^2 and the seeded mode's share 1/2 M A^2 of every snapshot."""
+    t, e, e_mode = [], [], []
     for time, path in snapshots(outdir):
-        p, _ = read_snapshot(path)
+        p, h = read_snapshot(path)
         t.append(time)
         e.append(0.5 * float(np.sum(p.mass * p.vel[:, 1] ** 2)))
-    return np.array(t), np.array(e)
+        e_mode.append(0.5 * float(np.sum(p.mass)) * mode_amplitude(p, h, mode) ** 2)
+    return np.array(t), np.array(e), np.array(e_mode)
 
 
 def fit_growth(t, e, lo=3.0, hi=1e-2, e_ref=None):
@@ -143,27 +174,37 @@ def fit_growth(t, e, lo=3.0, hi=1e-2, e_ref=None):
     return 0.5 * slope, float(t[sel[0]]), float(t[sel[-1]])
 
 
+def kh_growth_series(outdir, mode, U0):
+    """(t, E_y, E_mode, sigma, t0, t1): the seeded mode's growth rate fitted while its
+    amplitude is below U0/10 (E_mode < 1e-2 of 1/2 M U0^2 with unit total mass)."""
+    t, e, em = vertical_energies(outdir, mode)
+    return (t, e, em, *fit_growth(t, em, e_ref=0.5 * U0 ** 2))
+
+
 def kh_growth_plot(series, sigma_theory, path):
-    """series: {label: (t, E_y, sigma, t0, t1)} -> semilog E_y(t) with the fits and the theory."""
+    """series: {label: (t, E_y, E_mode, sigma, t0, t1)} -> semilog E_y(t) (thin) and the seeded
+    mode's vertical kinetic energy (thick) with its fit, beside linear theory."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 5))
-    for i, (label, (t, e, sigma, t0, t1)) in enumerate(series.items()):
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    for i, (label, (t, e, em, sigma, t0, t1)) in enumerate(series.items()):
         c = COLOURS[i % len(COLOURS)]
-        ax.semilogy(t, e, "o-", ms=3, color=c, label=f"{label}: sigma = {sigma:.3f}")
+        ax.semilogy(t, e, "-", lw=0.8, color=c, alpha=0.6, label=f"{label}: all of E_y")
+        ax.semilogy(t, em, "o-", ms=3, color=c, label=f"{label}: seeded mode, sigma = {sigma:.3f}")
         if np.isfinite(t0):
             tt = np.linspace(t0, t1, 10)
-            e0 = np.exp(np.interp(t0, t, np.log(e)))
+            e0 = np.exp(np.interp(t0, t, np.log(em)))
             ax.semilogy(tt, e0 * np.exp(2 * sigma * (tt - t0)), "--", color=c, lw=1)
+            ax.axvspan(t0, t1, color=c, alpha=0.05)
     if sigma_theory and series:
-        t, e, _, t0, _ = next(iter(series.values()))
+        t, _, em, _, t0, _ = next(iter(series.values()))
         t0 = t0 if np.isfinite(t0) else t[1]
         tt = np.linspace(t0, t[-1], 10)
-        e0 = np.exp(np.interp(t0, t, np.log(e)))
+        e0 = np.exp(np.interp(t0, t, np.log(em)))
         ax.semilogy(tt, e0 * np.exp(2 * sigma_theory * (tt - t0)), "k:",
                     label=f"linear theory: sigma = {sigma_theory:.3f}")
     ax.set_xlabel("t")
-    ax.set_ylabel("E_y = sum m v_y^2 / 2")
-    ax.legend(fontsize=8)
+    ax.set_ylabel("vertical kinetic energy")
+    ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -239,11 +280,10 @@ def kh_growth_report(rundir, png="kh_growth.png"):
                                                   ics["rho_in"], ics["P"], 5.0 / 3.0)
     series = {}
     for label, d in _outputs(rundir).items():
-        t, e = vertical_kinetic_energy(d)
-        series[label] = (t, e, *fit_growth(t, e, e_ref=0.5 * U0 ** 2))
+        series[label] = kh_growth_series(d, ics["mode"], U0)
         s = series[label]
-        print(f"{label}: sigma = {s[2]:.3f} (fit t = {s[3]:.2f}-{s[4]:.2f}), linear theory "
-              f"{sigma_lin:.3f}: {100 * (s[2] / sigma_lin - 1):+.1f} %")
+        print(f"{label}: sigma = {s[3]:.3f} (fit t = {s[4]:.2f}-{s[5]:.2f}), linear theory "
+              f"{sigma_lin:.3f}: {100 * (s[3] / sigma_lin - 1):+.1f} %")
     kh_growth_plot(series, sigma_lin, Path(rundir) / png)
 
 
@@ -255,3 +295,102 @@ def gresho_report(rundir, png="gresho.png"):
         print(f"{label}: t = {h['Time']:g}: L1(v_phi) = {val:.4g}")
         profiles[f"{label}: L1 = {val:.3g}"] = (r, vphi)
     gresho_plot(profiles, Path(rundir) / png)
+
+
+# -- Keplerian disk -------------------------------------------------------------------------------
+def _potential_of(outdir):
+    """The external potential of a run, rebuilt from its used_parameters.toml."""
+    import tomllib
+    from galsph.physics.potentials import from_config
+    from . import units
+    with open(Path(outdir) / "used_parameters.toml", "rb") as f:
+        cfg = tomllib.load(f)
+    box = np.zeros(3)
+    box[:cfg["simulation"]["dimensions"]] = cfg["simulation"]["box_size"]
+    return from_config(cfg["potential"], {"dim": cfg["simulation"]["dimensions"], "box": box,
+                                          "G_physical": units.G_CODE})
+
+
+def disk_metrics(parts, pot, r_ring=(0.6, 1.9)):
+    """Fraction of the mass in r_ring on near-circular orbits (|v_r| < 0.1 V_c and
+    |v_phi/V_c - 1| < 0.1) and j(r)/j_K(r) - 1 in radial bins (j = x v_y - y v_x)."""
+    d = parts.pos[:, :2] - pot.centre[:2]
+    r = np.hypot(d[:, 0], d[:, 1])
+    vr = (d[:, 0] * parts.vel[:, 0] + d[:, 1] * parts.vel[:, 1]) / r
+    j = d[:, 0] * parts.vel[:, 1] - d[:, 1] * parts.vel[:, 0]
+    vc = pot.circular_velocity(r)
+    ring = (r > r_ring[0]) & (r < r_ring[1])
+    circ = ring & (np.abs(vr) < 0.1 * vc) & (np.abs(j / (r * vc) - 1) < 0.1)
+    bins = np.linspace(0.3, 2.5, 23)                     # width 0.1
+    k = np.digitize(r, bins) - 1
+    ok = (k >= 0) & (k < len(bins) - 1)
+    m_b = np.bincount(k[ok], weights=parts.mass[ok], minlength=len(bins) - 1)
+    j_b = np.bincount(k[ok], weights=(parts.mass * j)[ok], minlength=len(bins) - 1)
+    rc = 0.5 * (bins[1:] + bins[:-1])
+    area = np.pi * (bins[1:] ** 2 - bins[:-1] ** 2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        j_rel = j_b / m_b / (rc * pot.circular_velocity(rc)) - 1
+    return {"circular_fraction": float(parts.mass[circ].sum() / parts.mass[ring].sum()),
+            "r": rc, "sigma": m_b / area, "j_rel": j_rel}
+
+
+def disk_series(outdir, r_ring=(0.6, 1.9)):
+    """t, the circular fraction of every snapshot, and the last snapshot's profiles."""
+    pot = _potential_of(outdir)
+    t, f, last = [], [], None
+    for time, path in snapshots(outdir):
+        p, _ = read_snapshot(path)
+        last = disk_metrics(p, pot, r_ring)
+        t.append(time)
+        f.append(last["circular_fraction"])
+    return np.array(t), np.array(f), last, p, pot
+
+
+def orbits_survived(t, frac, period=2 * np.pi, threshold=0.8):
+    """Orbits (of period `period`) before the circular fraction first drops below threshold."""
+    bad = np.flatnonzero(frac < threshold)
+    return float((t[bad[0]] if bad.size else t[-1]) / period), bool(bad.size == 0)
+
+
+def disk_plot(results, path):
+    """results: {label: (t, frac, last, parts, pot)} -> particle maps at the end, Sigma(r) and
+    j(r)/j_K - 1, and the circular fraction against orbits."""
+    plt = _pyplot()
+    n = len(results)
+    fig, ax = plt.subplots(1, n + 2, figsize=(4.3 * (n + 2), 4.2))
+    for i, (label, (t, f, last, p, pot)) in enumerate(results.items()):
+        c = COLOURS[i % len(COLOURS)]
+        d = p.pos[:, :2] - pot.centre[:2]
+        ax[i].scatter(d[:, 0], d[:, 1], s=0.3, color=c, lw=0)
+        ax[i].set_aspect("equal")
+        ax[i].set_xlim(-2.3, 2.3)
+        ax[i].set_ylim(-2.3, 2.3)
+        ax[i].set_title(f"{label}\nt = {t[-1] / (2 * np.pi):.1f} orbits at r = 1", fontsize=9)
+        ax[n].plot(last["r"], last["j_rel"], "-", color=c, label=label)
+        ax[n + 1].plot(t / (2 * np.pi), f, "o-", ms=3, color=c, label=label)
+    ax[n].axhline(0, color="k", lw=0.8)
+    ax[n].set_ylim(-0.2, 0.2)
+    ax[n].set_xlabel("r")
+    ax[n].set_ylabel("j / j_Kepler - 1 (end)")
+    ax[n + 1].set_ylim(0, 1.05)
+    ax[n + 1].axhline(0.8, color="k", ls=":", lw=0.8)
+    ax[n + 1].set_xlabel("orbits at r = 1")
+    ax[n + 1].set_ylabel("mass fraction on circular orbits")
+    ax[n + 1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def keplerian_report(rundir, png="keplerian.png"):
+    results = {}
+    for d in sorted(Path(rundir).glob("output*")):
+        if snapshots(d):
+            results[d.name] = disk_series(d)
+            t, f, last, _, _ = results[d.name]
+            orbits, intact = orbits_survived(t, f)
+            inner = (last["r"] > 0.75) & (last["r"] < 1.75)
+            print(f"{d.name}: circular fraction {f[-1]:.3f} at {t[-1] / (2 * np.pi):.1f} orbits; "
+                  f"{'intact to the end' if intact else f'below 0.8 after {orbits:.1f} orbits'}; "
+                  f"max |j/j_K - 1| (0.75 < r < 1.75) = {np.nanmax(np.abs(last['j_rel'][inner])):.3g}")
+    disk_plot(results, Path(rundir) / png)

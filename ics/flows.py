@@ -27,6 +27,9 @@ SQUARE_SCHEMA = {
     "P": Key("float", 2.5, **_POS),
     "resolution": Key("int", 64, min=4, max=100000, help="lattice cells per unit length outside"),
     "velocity": _boost(),
+    "jitter": Key("float", 0.0, min=0.0, help="random displacements of this many lattice spacings "
+                                              "(a round-off-sized perturbation for the "
+                                              "Galilean-invariance reference)"),
 }
 
 KH_SCHEMA = {
@@ -90,6 +93,10 @@ def make_square(params, ctx) -> Particles:
     a_in = a_out * (params["rho_out"] / params["rho_in"]) ** 0.5
     inner, vol_in = block(s_lo, s_hi, a_in, 2, "cubic")
     pos = np.concatenate([outer, inner])
+    if params["jitter"] > 0:
+        rng = np.random.default_rng(ctx["seed"])
+        pos[:, :2] += params["jitter"] * a_in * rng.standard_normal((len(pos), 2))
+        pos[:, :2] = np.mod(pos[:, :2], box[:2])
     rho = np.concatenate([np.full(len(outer), params["rho_out"]),
                           np.full(len(inner), params["rho_in"])])
     mass = np.concatenate([np.full(len(outer), params["rho_out"] * vol_out),

@@ -1,9 +1,10 @@
 """Source-term physics coupled to the hydro core (cooling, star formation, winds, potentials...).
 
 Each module implements the `SourceTerm` interface of DESIGN §3 and is registered in `MODULES`
-(config section name -> class), which `galsph.run` reads; the core never imports these modules
-directly.  Energy changes enter pressure-entropy SPH as rates over a step (psph.md §6.2).
-No module is registered yet: the hydro core runs without source terms.
+(config section name -> factory(section, ctx) returning the source term or None), which
+`galsph.run` reads; the core never imports these modules directly.  Energy changes enter
+pressure-entropy SPH as rates over a step (psph.md §6.2).  Optional methods:
+`potential_energy(parts)` (added to energy.csv's potential column).
 """
 from __future__ import annotations
 
@@ -20,4 +21,6 @@ class SourceTerm(Protocol):
         """Change A, v, mass or types of the active particles over dt."""
 
 
-MODULES: dict[str, type] = {}
+from . import potentials
+
+MODULES = {"potential": potentials.from_config}

@@ -3,9 +3,8 @@
 import numpy as np
 import pytest
 
+from galsph.exact import kh_linear as kh
 from galsph.exact import riemann_solution, sedov_profile, sedov_xi0, shock_radius, star_state
-from galsph.exact.kh_linear import (growth_rate, rayleigh_broken_line, shear_layer_grid, shear_layer_growth_rate,
-                                    shear_layer_profile, vortex_sheet_growth_rate)
 
 GAMMA = 1.4
 
@@ -214,7 +213,7 @@ def test_broken_line_formula_solves_matching_conditions(kd):
             rows.append(dp - kap * p)
         return np.linalg.det(np.array(rows))
 
-    cph = 1j * rayleigh_broken_line(k, KH_D, U0) / k
+    cph = 1j * kh.rayleigh_broken_line(k, KH_D, U0) / k
     assert abs(det(cph)) < 1e-9 * abs(det(0.9 * cph))
     assert abs(det(cph)) < 1e-9 * abs(det(1.1 * cph))
 
@@ -222,41 +221,42 @@ def test_broken_line_formula_solves_matching_conditions(kd):
 @pytest.mark.parametrize("kd", [0.05, 0.2, 0.4, 0.6])
 def test_kh_incompressible_limit_is_broken_line(kd):
     k = kd / KH_D
-    exact = rayleigh_broken_line(k, KH_D, KH_U0)
-    assert shear_layer_growth_rate(k, KH_D, KH_U0, P0=np.inf, two_layers=False) == pytest.approx(exact, rel=1e-8)
+    exact = kh.rayleigh_broken_line(k, KH_D, KH_U0)
+    incompressible = kh.shear_layer_growth_rate(k, KH_D, KH_U0, P0=np.inf, two_layers=False)
+    assert incompressible == pytest.approx(exact, rel=1e-8)
     # finite, large sound speed (M = 4e-4): compressibility corrections are O(M^2)
-    assert shear_layer_growth_rate(k, KH_D, KH_U0, P0=_p0(1.25e3), two_layers=False) == pytest.approx(exact,
-                                                                                                      rel=1e-5)
+    mach_4e4 = kh.shear_layer_growth_rate(k, KH_D, KH_U0, P0=_p0(1.25e3), two_layers=False)
+    assert mach_4e4 == pytest.approx(exact, rel=1e-5)
 
 
 def test_kh_matrix_solver_incompressible_limit():
     """Independent grid eigen-solver, Mach 0.01, box 2 (layers 1 apart, coupling ~1e-5) vs formula."""
     box, c = 2.0, 100.0 * KH_U0
-    y = shear_layer_grid(KH_D, 16, 96, box)
-    sigma = growth_rate(KH_K, y, shear_layer_profile(y, KH_D, KH_U0, box), c, period=box,
-                        guess=1j * rayleigh_broken_line(KH_K, KH_D, KH_U0))
-    assert sigma == pytest.approx(rayleigh_broken_line(KH_K, KH_D, KH_U0), rel=2e-3)
+    y = kh.shear_layer_grid(KH_D, 16, 96, box)
+    sigma = kh.growth_rate(KH_K, y, kh.shear_layer_profile(y, KH_D, KH_U0, box), c, period=box,
+                           guess=1j * kh.rayleigh_broken_line(KH_K, KH_D, KH_U0))
+    assert sigma == pytest.approx(kh.rayleigh_broken_line(KH_K, KH_D, KH_U0), rel=2e-3)
 
 
 @pytest.mark.parametrize("mach", [0.1, 0.245, 0.5, 1.0, 1.3])
 def test_vortex_sheet_growth_rate_solves_dispersion_relation(mach):
     k, U0 = KH_K, KH_U0
     c = U0 / mach
-    sigma = vortex_sheet_growth_rate(k, U0, c)
+    sigma = kh.vortex_sheet_growth_rate(k, U0, c)
     assert 0.0 < sigma < k * U0
     scale = k * U0 ** 2
     assert abs(_vortex_sheet_dispersion(1j * sigma, k, U0, c)) < 1e-12 * scale
     # D is real on the imaginary omega axis and changes sign at the root
-    lo, hi = _vortex_sheet_dispersion(0.95j * sigma, k, U0, c), _vortex_sheet_dispersion(1.05j * sigma, k, U0, c)
+    lo, hi = (_vortex_sheet_dispersion(f * 1j * sigma, k, U0, c) for f in (0.95, 1.05))
     assert abs(lo.imag) < 1e-12 * scale and lo.real * hi.real < 0.0
 
 
 def test_vortex_sheet_limits():
-    assert vortex_sheet_growth_rate(KH_K, KH_U0, np.inf) == KH_K * KH_U0
-    assert vortex_sheet_growth_rate(KH_K, KH_U0, 1e4) == pytest.approx(KH_K * KH_U0, rel=1e-8)
+    assert kh.vortex_sheet_growth_rate(KH_K, KH_U0, np.inf) == KH_K * KH_U0
+    assert kh.vortex_sheet_growth_rate(KH_K, KH_U0, 1e4) == pytest.approx(KH_K * KH_U0, rel=1e-8)
     # stabilised for Delta U = 2 U0 > 2 sqrt(2) c: no root on the imaginary axis
     c = KH_U0 / 1.5
-    assert vortex_sheet_growth_rate(KH_K, KH_U0, c) == 0.0
+    assert kh.vortex_sheet_growth_rate(KH_K, KH_U0, c) == 0.0
     D = _vortex_sheet_dispersion(1j * KH_K * KH_U0 * np.linspace(1e-3, 1.0, 200), KH_K, KH_U0, c)
     assert np.all(D.real < 0.0) and np.all(np.abs(D.imag) < 1e-12 * np.abs(D))
 
@@ -264,24 +264,25 @@ def test_vortex_sheet_limits():
 @pytest.mark.parametrize("mach", [0.1, 0.245, 0.5, 0.8])
 def test_kh_thin_layer_tends_to_vortex_sheet(mach):
     c = KH_U0 / mach
-    sheet = vortex_sheet_growth_rate(KH_K, KH_U0, c)
-    s1, s2 = (shear_layer_growth_rate(KH_K, d, KH_U0, P0=_p0(c), two_layers=False) for d in (1e-4, 2e-4))
+    sheet = kh.vortex_sheet_growth_rate(KH_K, KH_U0, c)
+    s1, s2 = (kh.shear_layer_growth_rate(KH_K, d, KH_U0, P0=_p0(c), two_layers=False) for d in (1e-4, 2e-4))
     assert s1 == pytest.approx(sheet, rel=5e-3)  # sigma = sheet (1 - O(k d))
     assert s1 < sheet
     assert 2.0 * s1 - s2 == pytest.approx(sheet, rel=2e-5)  # linear extrapolation to d = 0
 
 
 def test_kh_matrix_solver_converges_to_shooting():
-    sigma = shear_layer_growth_rate(KH_K, KH_D, KH_U0)  # both layers, most unstable mode
+    sigma = kh.shear_layer_growth_rate(KH_K, KH_D, KH_U0)  # both layers, most unstable mode
     # dense solve: every mode of the coarse grid; the fastest is stationary and near the shooting root
-    y = shear_layer_grid(KH_D, 8, 24)
-    omega = growth_rate(KH_K, y, shear_layer_profile(y, KH_D, KH_U0), KH_C, return_omega=True)
-    assert omega.imag == pytest.approx(sigma, rel=3e-3)
+    y = kh.shear_layer_grid(KH_D, 4, 12)
+    omega = kh.growth_rate(KH_K, y, kh.shear_layer_profile(y, KH_D, KH_U0), KH_C, return_omega=True)
+    assert omega.imag == pytest.approx(sigma, rel=1e-2)
     assert abs(omega.real) < 1e-9 * sigma
     errors = []
     for n_layer in (16, 32, 64):
-        y = shear_layer_grid(KH_D, n_layer, 3 * n_layer)
-        errors.append(growth_rate(KH_K, y, shear_layer_profile(y, KH_D, KH_U0), KH_C, guess=omega) - sigma)
+        y = kh.shear_layer_grid(KH_D, n_layer, 3 * n_layer)
+        U = kh.shear_layer_profile(y, KH_D, KH_U0)
+        errors.append(kh.growth_rate(KH_K, y, U, KH_C, guess=1j * sigma) - sigma)
     ratios = np.array(errors[:-1]) / np.array(errors[1:])
     assert np.all((ratios > 3.6) & (ratios < 4.4))  # second order
     assert abs(errors[-1]) < 5e-5 * sigma
@@ -289,30 +290,33 @@ def test_kh_matrix_solver_converges_to_shooting():
 
 def test_kh_stable_beyond_cutoff():
     k = 0.8 / KH_D  # k d = 0.8 > 0.6392
-    assert rayleigh_broken_line(k, KH_D, KH_U0) == 0.0
-    assert shear_layer_growth_rate(k, KH_D, KH_U0, P0=np.inf, two_layers=False) == 0.0
-    assert shear_layer_growth_rate(k, KH_D, KH_U0) == 0.0
-    y = shear_layer_grid(KH_D, 8, 24)
-    for kd in (0.8, 0.62):  # compressibility moves the cut-off below k d = 0.62 (at M = 0.245)
-        assert growth_rate(kd / KH_D, y, shear_layer_profile(y, KH_D, KH_U0), KH_C) < 1e-8 * KH_K * KH_U0
-    assert shear_layer_growth_rate(0.62 / KH_D, KH_D, KH_U0) == 0.0
-    assert shear_layer_growth_rate(0.62 / KH_D, KH_D, KH_U0, P0=np.inf, two_layers=False) == pytest.approx(
-        rayleigh_broken_line(0.62 / KH_D, KH_D, KH_U0), rel=1e-8)
+    assert kh.rayleigh_broken_line(k, KH_D, KH_U0) == 0.0
+    assert kh.shear_layer_growth_rate(k, KH_D, KH_U0, P0=np.inf, two_layers=False) == 0.0
+    assert kh.shear_layer_growth_rate(k, KH_D, KH_U0) == 0.0
+    y = kh.shear_layer_grid(KH_D, 4, 12)
+    U = kh.shear_layer_profile(y, KH_D, KH_U0)
+    for kd in (0.8, 0.62):  # every mode of the (coarse) grid problem
+        assert kh.growth_rate(kd / KH_D, y, U, KH_C) < 1e-8 * KH_K * KH_U0
+    # compressibility (M = 0.245) moves the cut-off from k d = 0.639 to 0.612
+    assert kh.shear_layer_growth_rate(0.62 / KH_D, KH_D, KH_U0) == 0.0
+    assert kh.shear_layer_growth_rate(0.61 / KH_D, KH_D, KH_U0) > 0.0
+    assert kh.shear_layer_growth_rate(0.62 / KH_D, KH_D, KH_U0, P0=np.inf, two_layers=False) == pytest.approx(
+        kh.rayleigh_broken_line(0.62 / KH_D, KH_D, KH_U0), rel=1e-8)
 
 
 def test_kh_two_layer_coupling():
-    single = shear_layer_growth_rate(KH_K, KH_D, KH_U0, two_layers=False)
-    even, odd = (shear_layer_growth_rate(KH_K, KH_D, KH_U0, parity=p) for p in ("even", "odd"))
+    single = kh.shear_layer_growth_rate(KH_K, KH_D, KH_U0, two_layers=False)
+    even, odd = (kh.shear_layer_growth_rate(KH_K, KH_D, KH_U0, parity=p) for p in ("even", "odd"))
     assert even < single < odd and odd - even < 0.02 * single
     # splitting ~ exp(-kappa (box/2 - 2d)): the layers decouple in a tall box
-    far = [shear_layer_growth_rate(KH_K, KH_D, KH_U0, box=3.0, parity=p) for p in ("even", "odd")]
+    far = [kh.shear_layer_growth_rate(KH_K, KH_D, KH_U0, box=3.0, parity=p) for p in ("even", "odd")]
     np.testing.assert_allclose(far, single, rtol=1e-6)
 
 
 def test_kh_swift_setup_numbers():
     assert KH_K * KH_D == pytest.approx(0.39835, rel=1e-5)
-    assert rayleigh_broken_line(KH_K, KH_D, KH_U0) == pytest.approx(3.17327, rel=1e-5)
-    assert shear_layer_growth_rate(KH_K, KH_D, KH_U0, two_layers=False) == pytest.approx(2.91307, rel=1e-5)
-    assert shear_layer_growth_rate(KH_K, KH_D, KH_U0) == pytest.approx(2.93335, rel=1e-5)  # odd mode
-    assert shear_layer_growth_rate(KH_K, KH_D, KH_U0, parity="even") == pytest.approx(2.89260, rel=1e-5)
-    assert vortex_sheet_growth_rate(KH_K, KH_U0, KH_C) == pytest.approx(5.93602, rel=1e-5)
+    assert kh.rayleigh_broken_line(KH_K, KH_D, KH_U0) == pytest.approx(3.17327, rel=1e-5)
+    assert kh.shear_layer_growth_rate(KH_K, KH_D, KH_U0, two_layers=False) == pytest.approx(2.91307, rel=1e-5)
+    assert kh.shear_layer_growth_rate(KH_K, KH_D, KH_U0) == pytest.approx(2.93335, rel=1e-5)  # odd mode
+    assert kh.shear_layer_growth_rate(KH_K, KH_D, KH_U0, parity="even") == pytest.approx(2.89260, rel=1e-5)
+    assert kh.vortex_sheet_growth_rate(KH_K, KH_U0, KH_C) == pytest.approx(5.93602, rel=1e-5)

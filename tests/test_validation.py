@@ -22,7 +22,7 @@ def _rows(rows, problem):
 def test_every_problem_reports_and_plots(rows):
     out = rows[-1]
     assert {r.problem for r in rows[:-1]} == set(PROBLEMS)
-    for png in ("square.png", "kh_growth.png", "gresho.png"):
+    for png in ("square.png", "galilean.png", "kh_growth.png", "gresho.png", "keplerian.png"):
         assert (out / png).stat().st_size > 10000, png
 
 
@@ -33,9 +33,11 @@ def test_square_psph_pressure_blip_much_smaller_than_density_sph(rows):
 
 
 def test_galilean_invariance_to_round_off(rows):
-    r = _rows(rows, "galilean")[0]
+    r, ref = _rows(rows, "galilean")
     for scheme in ("P-SPH", "density SPH"):
         assert r.data[scheme]["dv"] < 1e-9 and r.data[scheme]["dx"] < 1e-9, r.data
+    # the boost changes the run no more than a displacement of 1e-13 lattice spacings does
+    assert np.all(ref.data["ratio"] < 10), ref.data
 
 
 def test_kh_growth_rate_near_linear_theory(rows):
@@ -52,6 +54,15 @@ def test_gresho_errors_small_and_smaller_with_the_wendland_kernel(rows):
     cubic, wc4 = by_kernel["cubic/20"], by_kernel["wendland_c4/50"]
     assert np.all(np.array(wc4["l1"]) < np.array(cubic["l1"]))
     assert max(cubic["l1"]) < 0.05 and max(wc4["l1"]) < 0.01
+
+
+def test_keplerian_ring_keeps_circular_orbits_with_the_switch(rows):
+    d = _rows(rows, "keplerian")[0].data
+    orbits, intact, frac, j_drift = d["cd"]
+    assert intact and frac > 0.97, d
+    assert j_drift < 0.05, d
+    # constant alpha = 1 transports angular momentum: the profile drifts several times more
+    assert d["constant"][3] > 2 * j_drift, d
 
 
 def test_validate_cli_rejects_unknown_problem(capsys):

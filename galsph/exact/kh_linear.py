@@ -23,17 +23,19 @@ The shear-layer profile is that of SWIFT's KelvinHelmholtzGrowthRate_2D test: a 
 height L with U = U0 (y - L/4) / d for |y - L/4| < d, U = -U0 (y - 3L/4) / d for |y - 3L/4| < d,
 U = +U0 between the layers and -U0 outside them.
 
+The critical point W = 0 is only an apparent singularity of the equation (Frobenius exponents 0
+and 3 and no logarithm, since U'' = 0 inside the ramp), so p is analytic across it.
+
 Two solvers:
 
 * shear_layer_growth_rate: shooting for stationary modes, c_ph = i s (the profile is odd about
-  each layer centre y0, and the unstable subsonic mode does not propagate).  The uniform bands are
-  exact (cosh / sinh transfer matrices), the ramp is integrated with solve_ivp from its lower edge
-  to y0, starting from the solution decaying as y -> -oo (one isolated layer) or from an even /
-  odd solution about the band centre (periodic box with both layers).  Because
-  q(y) = conj p(2 y0 - y) solves the same equation, the solution satisfying the condition on the
-  other side is known, and the dispersion relation is the vanishing of their Wronskian at y0,
-  the real function Re(p conj p') = 0 of the real s, bracketed by a scan of 0 < s <= U0 and
-  solved by brentq.
+  each layer centre y0; the fastest subsonic mode does not propagate, as growth_rate confirms).
+  The uniform bands are exact (cosh / sinh transfer matrices); the ramp is integrated with
+  solve_ivp along a semicircle in the complex y plane below the critical point, starting from the
+  solution p decaying as y -> -oo (one isolated layer) or even / odd about the band centre
+  (periodic box with both layers).  q(y) = conj p(2 y0 - y) solves the same equation and satisfies
+  the condition on the other side, and W^2 (p q' - p' q) is constant and real for real s; its
+  zeros in 0 <= s <= U0 (Howard's semicircle bound) are bracketed by a scan and refined by brentq.
 * growth_rate: the first-order system above as a matrix eigenvalue problem for omega on a
   periodic staggered grid (v on the nodes, u and p at the cell centres; second order, finds every
   mode of any periodic profile, travelling ones included, with no initial guess).
@@ -82,38 +84,49 @@ def shear_layer_profile(y, d, U0, box=1.0):
 
 
 def shear_layer_grid(d, n_layer, n_band, box=1.0):
-    """Piecewise-uniform periodic grid on [0, box) with nodes at the four kinks y = box/4 +- d, 3 box/4 +- d."""
+    """Piecewise-uniform periodic grid on [0, box), nodes on the kinks y = box/4 +- d, 3 box/4 +- d."""
     kinks = np.array([0.25 * box - d, 0.25 * box + d, 0.75 * box - d, 0.75 * box + d, 1.25 * box - d])
     counts = [n_layer, n_band, n_layer, n_band]
-    y = np.concatenate([np.linspace(a, b, n, endpoint=False) for a, b, n in zip(kinks[:-1], kinks[1:], counts)])
-    return np.sort(np.mod(y, box))
+    y = [np.linspace(a, b, n, endpoint=False) for a, b, n in zip(kinks[:-1], kinks[1:], counts)]
+    return np.sort(np.mod(np.concatenate(y), box))
 
 
 def _band(W, length, k, inv_c2):
-    """Exact transfer matrix of (p, p') across uniform flow: p = p0 cosh(kappa s) + p0' sinh(kappa s) / kappa."""
+    """Transfer matrix of (p, p') across uniform flow: p = p0 cosh(kappa s) + p0' sinh(kappa s) / kappa."""
     kappa = np.sqrt(k * k * (1.0 - W * W * inv_c2) + 0j)
     ch, sh = np.cosh(kappa * length), np.sinh(kappa * length)
-    return np.array([[ch, sh / kappa], [kappa * sh, ch]])
+    zero = kappa == 0.0  # sinh(kappa s) / kappa -> s
+    return np.array([[ch, np.where(zero, length, sh / np.where(zero, 1.0, kappa))], [kappa * sh, ch]])
 
 
 def _wronskian(s, k, d, U0, inv_c2, box, mode, rtol):
-    """2 k Re(p conj p') / (k^2 |p|^2 + |p'|^2) at the layer centre for c_ph = i s (zero <=> mode)."""
-    cph = 1j * s
+    """Re (p q' - p' q) / W^2 at the top of the ramp, normalised, for c_ph = i s (zero <=> mode).
+
+    p comes from below (decaying, or even / odd about the band centre), q(y) = conj p(2 y0 - y)
+    from above; W^2 (p q' - p' q) is constant and real for real s.  Vectorised over s.
+    """
+    cph = 1j * np.atleast_1d(np.asarray(s, dtype=float))
     if mode == "single":  # decaying below the layer: p = exp(kappa_- (y + d))
-        q0 = np.array([1.0, np.sqrt(k * k * (1.0 - (U0 + cph) ** 2 * inv_c2) + 0j)])
+        q0 = np.array([np.ones_like(cph), np.sqrt(k * k * (1.0 - (U0 + cph) ** 2 * inv_c2) + 0j)])
     else:  # even (p' = 0) or odd (p = 0) about the band centre a distance box/4 below the layer centre
-        q0 = _band(-U0 - cph, 0.25 * box - d, k, inv_c2) @ np.array([1.0, 0.0] if mode == "even" else [0.0, 1.0])
+        q0 = _band(-U0 - cph, 0.25 * box - d, k, inv_c2)[:, 0 if mode == "even" else 1]
 
-    def rhs(y, q):  # U = U0 y / d
+    def rhs(theta, q):  # U = U0 y / d along y = -d exp(i theta), theta = 0 .. pi (lower half-plane)
+        p, dp = q.reshape(2, -1)
+        y = -d * np.exp(1j * theta)
         W = U0 * y / d - cph
-        return [q[1], 2.0 * U0 / (d * W) * q[1] + k * k * (1.0 - W * W * inv_c2) * q[0]]
+        return 1j * y * np.concatenate([dp, 2.0 * U0 / (d * W) * dp + k * k * (1.0 - W * W * inv_c2) * p])
 
-    sol = solve_ivp(rhs, (-d, 0.0), q0.astype(complex), method="DOP853", rtol=rtol,
+    sol = solve_ivp(rhs, (0.0, np.pi), q0.astype(complex).ravel(), method="DOP853", rtol=rtol,
                     atol=1e-14 * rtol * np.abs(q0).max())
     if not sol.success:
         raise RuntimeError(f"shear-layer integration failed: {sol.message}")
-    p, dp = sol.y[:, -1]
-    return 2.0 * k * (p * np.conj(dp)).real / (k * k * abs(p) ** 2 + abs(dp) ** 2)
+    p, dp = sol.y[:, -1].reshape(2, -1)
+    m, dm = np.conj(q0[0]), -np.conj(q0[1])  # q and q' at the top of the ramp
+    W = U0 - cph
+    norm = k * np.hypot(abs(p), abs(dp) / k) * np.hypot(abs(m), abs(dm) / k) * abs(W) ** 2
+    wr = ((p * dm - dp * m) / (W * W)).real / norm
+    return wr if np.ndim(s) else float(wr[0])
 
 
 def shear_layer_growth_rate(k, d, U0, rho0=1.0, P0=2.5, gamma=5.0 / 3.0, two_layers=True, box=1.0,
@@ -123,8 +136,8 @@ def shear_layer_growth_rate(k, d, U0, rho0=1.0, P0=2.5, gamma=5.0 / 3.0, two_lay
     P0 = inf gives the incompressible limit.  two_layers: the periodic box of height ``box`` with
     both layers; parity "even" / "odd" (of p about the band centres) picks one of its two modes,
     None the faster (SWIFT's seed, v_y equal at both layers, excites only the odd one).  Otherwise
-    one isolated layer.  Roots are bracketed on s = U0 j / n_scan, j = 1 .. n_scan (s <= U0 by
-    the semicircle theorem), continued by halving to s ~ 1e-6 U0 n_scan / 32 (slower modes: 0).
+    one isolated layer.  Roots are bracketed on s = U0 j / n_scan, j = 0 .. n_scan (s <= U0:
+    Howard's semicircle bound).
     """
     if not 0.0 < d < 0.25 * box:
         raise ValueError(f"need 0 < d < box/4, got d = {d}")
@@ -134,20 +147,20 @@ def shear_layer_growth_rate(k, d, U0, rho0=1.0, P0=2.5, gamma=5.0 / 3.0, two_lay
         modes = ["single"]
     else:
         modes = ["even", "odd"] if parity is None else [parity]
-    # brackets: uniform in 0 < s <= U0, then geometric down to s = 1e-6 U0 (near the cut-off)
-    s_grid = U0 * np.append(np.arange(n_scan, 0, -1), 0.5 ** np.arange(1, 21)) / n_scan
+    s_grid = U0 * np.arange(n_scan, -1, -1) / n_scan
     best = 0.0
     for mode in modes:
-        f = lambda s: _wronskian(s, k, d, U0, inv_c2, box, mode, rtol)  # noqa: E731
-        f_hi = f(s_grid[0])
-        for s_hi, s_lo in zip(s_grid[:-1], s_grid[1:]):  # top down: the first root is the fastest
-            if s_hi <= best:
-                break
-            f_lo = f(s_lo)
-            if f_lo == 0.0 or np.sign(f_lo) != np.sign(f_hi):
-                best = max(best, brentq(f, s_lo, s_hi, xtol=1e-13 * U0, rtol=1e-13))
-                break
-            f_hi = f_lo
+        f_grid = _wronskian(s_grid, k, d, U0, inv_c2, box, mode, rtol)
+        change = np.nonzero(np.sign(f_grid[1:]) != np.sign(f_grid[:-1]))[0]
+        if change.size:  # top down: the first sign change brackets the fastest mode
+            lo, hi = s_grid[change[0] + 1], s_grid[change[0]]
+            args = (k, d, U0, inv_c2, box, mode, rtol)
+            f_lo, f_hi = _wronskian(lo, *args), _wronskian(hi, *args)
+            if np.sign(f_lo) != np.sign(f_hi):
+                root = brentq(_wronskian, lo, hi, args=args, xtol=1e-13 * U0, rtol=1e-13)
+            else:  # the scan's vectorised integration put the root within round-off of a grid point
+                root = lo if abs(f_lo) < abs(f_hi) else hi
+            best = max(best, root)
     return float(k * best)
 
 
@@ -156,8 +169,8 @@ def growth_rate(k, y, U, c, period=1.0, guess=None, return_omega=False):
 
     y: increasing periodic nodes in [y0, y0 + period), U: U(y) at the nodes (put kinks on nodes;
     U' is taken constant per cell).  Uniform rho0 drops out (p / rho0 is the variable).  With a
-    complex ``guess`` for omega, the eigenvalue nearest to it (sparse shift-invert) instead of a
-    dense solve for all 3 len(y) eigenvalues.
+    complex ``guess`` for omega, the eigenvalue nearest to it (sparse shift-invert Arnoldi) instead
+    of a dense solve for all 3 len(y) eigenvalues.
     """
     y = np.asarray(y, dtype=float)
     U = np.asarray(U, dtype=float)

@@ -171,6 +171,9 @@ class Hydro:
                                  parts.v_sig, parts.h, dt, active, p.alpha_min, p.alpha_max,
                                  p.viscosity_decay)
             self.alpha_eff[ia] = parts.alpha[ia]
+        elif p.viscosity == "constant":
+            parts.alpha[ia] = p.alpha
+            self.alpha_eff[ia] = p.alpha
         else:
             parts.alpha[ia] = p.alpha
             balsara(parts.div_v, parts.curl_v, parts.c, parts.h, p.alpha, active, self.alpha_eff)

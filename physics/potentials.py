@@ -1,0 +1,97 @@
+"""Static external potentials (`[potential]`, keys in galsph.config): a softened point mass and a
+Hernquist halo.
+
+A source term (DESIGN §3): `apply` adds g(x) = -grad Phi to the accelerations of the active
+particles (every type), `timestep` limits dt to `timestep_fraction` of the local orbital time
+2 pi sqrt(r/|g|) (SWIFT's `timestep_mult`), `potential_energy` is sum m Phi for energy.csv, and
+`circular_velocity` serves disk initial conditions.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+
+POINT_MASS, HERNQUIST = 0, 1
+
+
+@njit(cache=True, parallel=True)
+def _field(pos, idx, centre, kind, GM, eps, a, acc, phi):
+    """Point mass: Phi = -GM / sqrt(r^2 + eps^2); Hernquist: Phi = -GM / (r + a);
+    g = -grad Phi, written at rows idx of acc (added) and phi (set)."""
+    for n in prange(idx.shape[0]):
+        i = idx[n]
+        dx = pos[i, 0] - centre[0]
+        dy = pos[i, 1] - centre[1]
+        dz = pos[i, 2] - centre[2]
+        r2 = dx * dx + dy * dy + dz * dz
+        if kind == POINT_MASS:
+            s2 = r2 + eps * eps
+            inv = 1.0 / np.sqrt(s2)
+            f = -GM * inv * inv * inv
+            phi[i] = -GM * inv
+        else:
+            r = np.sqrt(r2)
+            f = -GM / (r * (r + a) ** 2) if r > 0.0 else 0.0
+            phi[i] = -GM / (r + a)
+        acc[i, 0] += f * dx
+        acc[i, 1] += f * dy
+        acc[i, 2] += f * dz
+
+
+class ExternalPotential:
+    def __init__(self, kind, GM, centre, softening=0.0, a=1.0, timestep_fraction=0.01):
+        self.kind = {"point_mass": POINT_MASS, "hernquist": HERNQUIST}[kind]
+        self.GM = float(GM)
+        self.centre = np.asarray(centre, dtype=np.float64)
+        self.eps = float(softening)
+        self.a = float(a)
+        self.fraction = float(timestep_fraction)
+
+    def field(self, pos, idx=None):
+        """(g[N, 3], Phi[N]) at the rows idx of pos (all rows by default; others zero)."""
+        idx = np.arange(len(pos)) if idx is None else np.asarray(idx, dtype=np.int64)
+        g = np.zeros((len(pos), 3))
+        phi = np.zeros(len(pos))
+        _field(pos, idx, self.centre, self.kind, self.GM, self.eps, self.a, g, phi)
+        return g, phi
+
+    def circular_velocity(self, r):
+        """V_c(r) = sqrt(r |g(r)|) in the plane."""
+        r = np.asarray(r, dtype=np.float64)
+        if self.kind == POINT_MASS:
+            return np.sqrt(self.GM * r ** 2 / (r ** 2 + self.eps ** 2) ** 1.5)
+        return np.sqrt(self.GM * r) / (r + self.a)
+
+    # -- SourceTerm ------------------------------------------------------------------------------
+    def timestep(self, parts, state):
+        """dt = fraction * 2 pi sqrt(r_s / |g|), r_s = sqrt(r^2 + eps^2) (orbital period)."""
+        g, _ = self.field(parts.pos)
+        r = np.sqrt(np.sum((parts.pos - self.centre) ** 2, axis=1) + self.eps ** 2)
+        with np.errstate(divide="ignore"):
+            return self.fraction * 2.0 * np.pi * np.sqrt(r / np.linalg.norm(g, axis=1))
+
+    def apply(self, parts, active, dt, state):
+        """acc += g(x) for the active particles."""
+        idx = np.flatnonzero(active) if active.dtype == np.bool_ else active
+        phi = np.zeros(parts.n)
+        _field(parts.pos, np.ascontiguousarray(idx, dtype=np.int64), self.centre, self.kind,
+               self.GM, self.eps, self.a, parts.acc, phi)
+
+    def potential_energy(self, parts):
+        """sum_i m_i Phi(x_i)."""
+        return float(np.sum(parts.mass * self.field(parts.pos)[1]))
+
+
+def from_config(section, ctx):
+    """The configured potential, or None for type = "none"."""
+    if section["type"] == "none":
+        return None
+    centre = np.zeros(3)
+    if section["centre"]:
+        centre[:len(section["centre"])] = section["centre"]
+    else:
+        centre[:] = 0.5 * np.asarray(ctx["box"])
+    G = section["G"] or ctx["G_physical"]
+    return ExternalPotential(section["type"], G * section["M"], centre, section["softening"],
+                             section["a"], section["timestep_fraction"])
