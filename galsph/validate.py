@@ -161,6 +161,27 @@ def report_gresho(prob, dirs, out, level):
     return rows
 
 
+def report_kh_rollup(prob, dirs, out, level):
+    """McNally KH and the contrast-10 contact: the seeded mode's amplitude at the end (and at
+    the middle), P-SPH against density SPH; the contrast-10 criterion: P-SPH's mode at 2 t_KH
+    at least twice density SPH's (roll-up against surface-tension suppression)."""
+    name = prob.rundir
+    res = {label: (Path(d) / "output", *V.mode_series(Path(d) / "output", 2))
+           for label, d in dirs.items()}
+    t_end = min(r[1][-1] for r in res.values())
+    V.kh_rollup_plot(res, [t_end / 3, 2 * t_end / 3, t_end], out / f"{name}.png")
+    (_, tp, ap), (_, td, ad) = res["P-SPH"], res["density SPH"]
+    mid = len(tp) // 2
+    ratio = ap[-1] / ad[-1]
+    crit = name == "kh_contrast10"
+    return [Row(name, f"seeded-mode amplitude at t = {tp[mid]:g} and {tp[-1]:g}",
+                f"{ap[mid]:.3g}, {ap[-1]:.3g}", f"{ad[mid]:.3g}, {ad[-1]:.3g}",
+                "P-SPH >= 2x density SPH at 2 t_KH" if crit else
+                "McNally+2012 Fig. 4 (grid reference, not stored here)",
+                bool(ratio >= 2.0) if crit and level != "smoke" else None,
+                {"psph": ap, "density": ad, "t": tp, "ratio": ratio})]
+
+
 BOOST = [142.3, -31.4]
 
 
@@ -208,6 +229,13 @@ PROBLEMS = {
                          report_kh_growth,
                          {"smoke": {"ics.resolution": 32, "simulation.t_end": 1.0,
                                     "output.interval": 0.1, "ics.amplitude": 0.01}}),
+    "kh_mcnally": Problem("kh_mcnally", {"P-SPH": {}, "density SPH": DENSITY}, report_kh_rollup,
+                          {"smoke": {"ics.resolution": 24, "simulation.t_end": 0.6,
+                                     "output.interval": 0.2}}),
+    "kh_contrast10": Problem("kh_contrast10", {"P-SPH": {}, "density SPH": DENSITY},
+                             report_kh_rollup,
+                             {"smoke": {"ics.resolution": 16, "simulation.t_end": 0.5,
+                                        "output.interval": 0.25}}),
     "keplerian": Problem("keplerian", {"P-SPH": {}, "P-SPH constant alpha":
                                        {"hydro.viscosity": "constant", "hydro.alpha": 1.0},
                                        "density SPH": DENSITY},

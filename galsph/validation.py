@@ -394,3 +394,57 @@ def keplerian_report(rundir, png="keplerian.png"):
                   f"{'intact to the end' if intact else f'below 0.8 after {orbits:.1f} orbits'}; "
                   f"max |j/j_K - 1| (0.75 < r < 1.75) = {np.nanmax(np.abs(last['j_rel'][inner])):.3g}")
     disk_plot(results, Path(rundir) / png)
+
+
+# -- Kelvin-Helmholtz roll-up (McNally et al. 2012; sharp contacts) ---------------------------------
+def mode_series(outdir, mode):
+    """t and the seeded mode's amplitude A(t) (mode_amplitude) of every snapshot."""
+    t, amp = [], []
+    for time, path in snapshots(outdir):
+        p, h = read_snapshot(path)
+        t.append(time)
+        amp.append(mode_amplitude(p, h, mode))
+    return np.array(t), np.array(amp)
+
+
+def kh_rollup_plot(results, times, path):
+    """results: {label: (outdir, t, amplitude)} -> density maps at `times` (rows: schemes) and
+    the amplitudes against time."""
+    plt = _pyplot()
+    n = len(results)
+    fig = plt.figure(figsize=(3.6 * (len(times) + 1.3), 3.4 * n))
+    gs = fig.add_gridspec(n, len(times) + 1, width_ratios=[1] * len(times) + [1.3])
+    ax_amp = fig.add_subplot(gs[:, -1])
+    for row, (label, (outdir, t, amp)) in enumerate(results.items()):
+        snaps = snapshots(outdir)
+        for col, tt in enumerate(times):
+            a = fig.add_subplot(gs[row, col])
+            time, snap = min(snaps, key=lambda s: abs(s[0] - tt))
+            p, h = read_snapshot(snap)
+            box = np.asarray(h["BoxSizeXYZ"])
+            a.scatter(np.mod(p.pos[:, 0], box[0]), np.mod(p.pos[:, 1], box[1]), c=np.log10(p.rho),
+                      s=20000.0 / p.n, cmap="magma", lw=0)
+            a.set_aspect("equal")
+            a.set_xlim(0, box[0])
+            a.set_ylim(0, box[1])
+            a.set_xticks([])
+            a.set_yticks([])
+            a.set_title(f"{label}, t = {time:g}", fontsize=8)
+        ax_amp.semilogy(t, amp, "o-", ms=3, color=COLOURS[row % len(COLOURS)], label=label)
+    ax_amp.set_xlabel("t")
+    ax_amp.set_ylabel("seeded-mode amplitude of v_y")
+    ax_amp.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def kh_rollup_report(rundir, png="kh_rollup.png", mode=2):
+    results = {}
+    for label, d in _outputs(rundir).items():
+        t, amp = mode_series(d, mode)
+        results[label] = (d, t, amp)
+        print(f"{label}: mode amplitude " + ", ".join(f"{a:.3g} (t = {x:g})" for x, a in
+                                                      zip(t[::4], amp[::4])))
+    t_end = min(r[1][-1] for r in results.values())
+    kh_rollup_plot(results, [t_end / 3, 2 * t_end / 3, t_end], Path(rundir) / png)

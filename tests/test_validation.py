@@ -22,7 +22,8 @@ def _rows(rows, problem):
 def test_every_problem_reports_and_plots(rows):
     out = rows[-1]
     assert {r.problem for r in rows[:-1]} == set(PROBLEMS)
-    for png in ("square.png", "galilean.png", "kh_growth.png", "gresho.png", "keplerian.png"):
+    for png in ("square.png", "galilean.png", "kh_growth.png", "gresho.png", "keplerian.png",
+                "kh_mcnally.png", "kh_contrast10.png"):
         assert (out / png).stat().st_size > 10000, png
 
 
@@ -54,6 +55,15 @@ def test_gresho_errors_small_and_smaller_with_the_wendland_kernel(rows):
     cubic, wc4 = by_kernel["cubic/20"], by_kernel["wendland_c4/50"]
     assert np.all(np.array(wc4["l1"]) < np.array(cubic["l1"]))
     assert max(cubic["l1"]) < 0.05 and max(wc4["l1"]) < 0.01
+
+
+def test_kh_contact_psph_grows_density_sph_suppressed(rows):
+    mc = _rows(rows, "kh_mcnally")[0].data
+    assert mc["psph"][-1] > 2 * mc["psph"][0]             # the seeded mode grows
+    c10 = _rows(rows, "kh_contrast10")[0].data
+    # contrast 10: density SPH's surface tension holds the mode back
+    assert c10["ratio"] > 2.0, c10
+    assert c10["psph"][-1] > c10["psph"][0]
 
 
 def test_keplerian_ring_keeps_circular_orbits_with_the_switch(rows):
