@@ -182,6 +182,33 @@ def report_kh_rollup(prob, dirs, out, level):
                 {"psph": ap, "density": ad, "t": tp, "ratio": ratio})]
 
 
+def report_blob(prob, dirs, out, level):
+    import tomllib
+    from galsph.config import parse_section
+    from galsph.ics.clouds import BLOB_SCHEMA
+    with open(RUNS / prob.rundir / "config.toml", "rb") as f:
+        cfg = tomllib.load(f)
+    ics = parse_section(cfg["ics"], BLOB_SCHEMA, "config.toml", "ics")
+    gamma = cfg["hydro"]["gamma"]
+    res = {}
+    for label, d in dirs.items():
+        t, f = V.blob_series(Path(d) / "output", ics, gamma)
+        p, h = read_snapshot(_last(d))
+        res[label] = (t, f, p, h)
+    V.blob_plot(res, out / "blob.png")
+    (tp, fp, _, _), (td, fd, _, _) = res["P-SPH"][:4], res["density SPH"][:4]
+
+    def at(t, f, x):
+        return float(np.interp(x, t, f))
+    marks = [x for x in (2.0, 4.0, 8.0) if x <= tp[-1] + 1e-9] or [float(tp[-1])]
+    return [Row("blob", "surviving cloud mass fraction at t/t_cc = " +
+                ", ".join(f"{x:g}" for x in marks),
+                ", ".join(f"{at(tp, fp, x):.2f}" for x in marks),
+                ", ".join(f"{at(td, fd, x):.2f}" for x in marks),
+                "grid codes and P-SPH disrupt the cloud, density SPH keeps it (Agertz+07)",
+                None, {"t": tp, "psph": fp, "density": fd})]
+
+
 BOOST = [142.3, -31.4]
 
 
@@ -236,6 +263,9 @@ PROBLEMS = {
                              report_kh_rollup,
                              {"smoke": {"ics.resolution": 16, "simulation.t_end": 0.5,
                                         "output.interval": 0.25}}),
+    "blob": Problem("blob", {"P-SPH": {}, "density SPH": DENSITY}, report_blob,
+                    {"smoke": {"ics.resolution": 12, "simulation.t_end": 0.31622776601683794,
+                               "output.interval": 0.15811388300841897}}),
     "keplerian": Problem("keplerian", {"P-SPH": {}, "P-SPH constant alpha":
                                        {"hydro.viscosity": "constant", "hydro.alpha": 1.0},
                                        "density SPH": DENSITY},

@@ -448,3 +448,71 @@ def kh_rollup_report(rundir, png="kh_rollup.png", mode=2):
                                                       zip(t[::4], amp[::4])))
     t_end = min(r[1][-1] for r in results.values())
     kh_rollup_plot(results, [t_end / 3, 2 * t_end / 3, t_end], Path(rundir) / png)
+
+
+# -- blob -------------------------------------------------------------------------------------------
+def cloud_mass(parts, gamma, rho_cloud, u_ambient):
+    """Mass with rho > 0.64 rho_cloud and u < 0.9 u_ambient (Agertz et al. 2007), with
+    u = A rho_bar^(gamma-1)/(gamma-1)."""
+    u = parts.A * parts.rho_bar ** (gamma - 1.0) / (gamma - 1.0)
+    sel = (parts.ptype == 0) & (parts.rho > 0.64 * rho_cloud) & (u < 0.9 * u_ambient)
+    return float(parts.mass[sel].sum())
+
+
+def blob_series(outdir, ics, gamma):
+    """t / t_cc and the cloud mass (cloud_mass) of every snapshot over that of the first one;
+    t_cc = sqrt(chi) R / v_wind."""
+    from galsph.ics.clouds import blob_state
+    _, u_a, _ = blob_state(ics, gamma)
+    t_cc = np.sqrt(ics["chi"]) * ics["radius"] / ics["v_wind"]
+    t, m = [], []
+    for time, path in snapshots(outdir):
+        p, _ = read_snapshot(path)
+        t.append(time / t_cc)
+        m.append(cloud_mass(p, gamma, ics["chi"] * ics["rho"], u_a))
+    return np.array(t), np.array(m) / m[0]
+
+
+def blob_plot(results, path):
+    """results: {label: (t/t_cc, fraction, last parts, header)} -> surviving fraction and slices."""
+    plt = _pyplot()
+    n = len(results)
+    fig, ax = plt.subplots(1, n + 1, figsize=(5.2 * (n + 1), 3.6),
+                           gridspec_kw={"width_ratios": [2] * n + [1.6]})
+    for i, (label, (t, f, p, h)) in enumerate(results.items()):
+        c = COLOURS[i % len(COLOURS)]
+        ax[-1].plot(t, f, "o-", ms=3, color=c, label=label)
+        box = np.asarray(h["BoxSizeXYZ"])
+        sl = np.abs(np.mod(p.pos[:, 2], box[2]) - 0.5 * box[2]) < 0.03 * box[2]
+        ax[i].scatter(np.mod(p.pos[sl, 0], box[0]), np.mod(p.pos[sl, 1], box[1]),
+                      c=np.log10(p.rho[sl]), s=2, cmap="magma", vmin=-0.3, vmax=1.2, lw=0)
+        ax[i].set_aspect("equal")
+        ax[i].set_xlim(0, box[0])
+        ax[i].set_ylim(0, box[1])
+        ax[i].set_title(f"{label}: log rho, slice |z - L/2| < 0.03 L, t = {h['Time']:.3g}",
+                        fontsize=8)
+    ax[-1].set_xlabel("t / t_cc")
+    ax[-1].set_ylabel("surviving cloud mass fraction")
+    ax[-1].set_ylim(0, 1.1)
+    ax[-1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def blob_report(rundir, png="blob.png"):
+    import tomllib
+    with open(Path(rundir) / "config.toml", "rb") as f:
+        cfg = tomllib.load(f)
+    gamma = cfg["hydro"].get("gamma", 5.0 / 3.0)
+    from galsph.config import parse_section
+    from galsph.ics.clouds import BLOB_SCHEMA
+    ics = parse_section(cfg["ics"], BLOB_SCHEMA, "config.toml", "ics")
+    results = {}
+    for label, d in _outputs(rundir).items():
+        t, f = blob_series(d, ics, gamma)
+        p, h = read_snapshot(snapshots(d)[-1][1])
+        results[label] = (t, f, p, h)
+        print(f"{label}: surviving cloud fraction " + ", ".join(f"{x:.2f} (t = {y:.1f} t_cc)"
+                                                               for y, x in zip(t, f)))
+    blob_plot(results, Path(rundir) / png)

@@ -5,7 +5,7 @@ support-radius guess and either `extra["A"]` (the entropy, when the problem is d
 pressures) or `extra["u"]` (the specific internal energy, when it is defined by energies; the
 run converts u to A consistently with the chosen scheme, iterating for pressure-entropy).
 """
-from . import disks, file, flows, shocks, spheres
+from . import clouds, disks, file, flows, shocks, spheres
 
 PROBLEMS = {
     "riemann": (shocks.RIEMANN_SCHEMA, shocks.make_riemann),
@@ -17,5 +17,6 @@ PROBLEMS = {
     "kelvin_helmholtz": (flows.KH_SCHEMA, flows.make_kelvin_helmholtz),
     "gresho": (flows.GRESHO_SCHEMA, flows.make_gresho),
     "keplerian": (disks.KEPLERIAN_SCHEMA, disks.make_keplerian),
+    "blob": (clouds.BLOB_SCHEMA, clouds.make_blob),
     "file": (file.FILE_SCHEMA, file.make_file),
 }

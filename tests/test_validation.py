@@ -23,7 +23,7 @@ def test_every_problem_reports_and_plots(rows):
     out = rows[-1]
     assert {r.problem for r in rows[:-1]} == set(PROBLEMS)
     for png in ("square.png", "galilean.png", "kh_growth.png", "gresho.png", "keplerian.png",
-                "kh_mcnally.png", "kh_contrast10.png"):
+                "kh_mcnally.png", "kh_contrast10.png", "blob.png"):
         assert (out / png).stat().st_size > 10000, png
 
 
@@ -64,6 +64,12 @@ def test_kh_contact_psph_grows_density_sph_suppressed(rows):
     # contrast 10: density SPH's surface tension holds the mode back
     assert c10["ratio"] > 2.0, c10
     assert c10["psph"][-1] > c10["psph"][0]
+
+
+def test_blob_density_sph_holds_the_cloud_together_longer(rows):
+    d = _rows(rows, "blob")[0].data
+    assert d["psph"][-1] < d["density"][-1], d
+    assert d["psph"][0] == d["density"][0] == 1.0
 
 
 def test_keplerian_ring_keeps_circular_orbits_with_the_switch(rows):

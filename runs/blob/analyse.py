@@ -1,0 +1,8 @@
+"""Surviving cloud mass against t/t_cc for every output*/ directory of this run (one per scheme)
+and density slices; writes blob.png."""
+from pathlib import Path
+
+from galsph.validation import blob_report
+
+if __name__ == "__main__":
+    blob_report(Path(__file__).resolve().parent)
