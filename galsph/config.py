@@ -88,6 +88,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "alpha_min": _num(0.0, 10.0, default=0.05),
         "alpha_max": _num(0.0, 10.0, default=2.0),
         "viscosity_decay": _num(0.0, 10.0, default=0.05, excl=True),
+        "conductivity": _num(0.0, 0.5, default=0.0, help="alpha_C of the artificial conductivity "
+                                                         "(0 = off; GIZMO uses 0.25)"),
         "h_tolerance": _num(1e-8, 0.1, default=1e-3),
         "h_max_iterations": _num(5, 1000, default=60, kind="int"),
         "h_min": _num(0.0, default=0.0),

@@ -74,7 +74,8 @@ def configure(rundir: Path, overrides: dict | None = None, raw: dict | None = No
     hp = HydroParams(scheme=hyd["scheme"], kernel=hyd["kernel"], dim=dim, n_ngb=n_ngb,
                      gamma=hyd["gamma"], viscosity=hyd["viscosity"], alpha=hyd["alpha"],
                      alpha_min=hyd["alpha_min"], alpha_max=hyd["alpha_max"],
-                     viscosity_decay=hyd["viscosity_decay"], h_tolerance=hyd["h_tolerance"],
+                     viscosity_decay=hyd["viscosity_decay"], conductivity=hyd["conductivity"],
+                     h_tolerance=hyd["h_tolerance"],
                      h_max_iterations=hyd["h_max_iterations"], h_min=hyd["h_min"],
                      h_max=hyd["h_max"] or np.inf)
     s = Setup(cfg, dict(cfg.ics), hp, period, box)

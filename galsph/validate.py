@@ -22,6 +22,7 @@ from .io.snapshot import read_snapshot
 
 RUNS = Path(__file__).resolve().parents[1] / "runs"
 DENSITY = {"hydro.scheme": "density-entropy"}
+COND = {"hydro.conductivity": 0.25}                 # GIZMO's default alpha_C
 
 
 @dataclass
@@ -55,7 +56,7 @@ def _last(rundir):
 def report_square(prob, dirs, out, level):
     P0 = 2.5
     res, rows = {}, []
-    for label in ("P-SPH", "density SPH"):
+    for label in dirs:
         res[label] = read_snapshot(_last(dirs[label]))
     m = {k: V.square_metrics(p, h, P0) for k, (p, h) in res.items()}
     t = res["P-SPH"][1]["Time"]
@@ -69,6 +70,14 @@ def report_square(prob, dirs, out, level):
                     f"{m['density SPH']['max_dP']:.3g}", "0 (hydrostatic)"))
     rows.append(Row("square", f"rms velocity, t = {t:g}", f"{m['P-SPH']['v_rms']:.3g}",
                     f"{m['density SPH']['v_rms']:.3g}", "0"))
+    if "P-SPH + conductivity" in m:
+        a, b = m["P-SPH + conductivity"], m["density SPH + conductivity"]
+        rows.append(Row("square", f"with conductivity alpha_C = {COND['hydro.conductivity']}: "
+                        f"mean edge; max abs(P-P0)/P0, t = {t:g}",
+                        f"{a['edge_dP']:.3g}; {a['max_dP']:.3g}",
+                        f"{b['edge_dP']:.3g}; {b['max_dP']:.3g}",
+                        "smaller than without", None,
+                        {"psph": a["edge_dP"], "density": b["edge_dP"]}))
     return rows
 
 
@@ -196,17 +205,23 @@ def report_blob(prob, dirs, out, level):
         p, h = read_snapshot(_last(d))
         res[label] = (t, f, p, h)
     V.blob_plot(res, out / "blob.png")
-    (tp, fp, _, _), (td, fd, _, _) = res["P-SPH"][:4], res["density SPH"][:4]
-
     def at(t, f, x):
         return float(np.interp(x, t, f))
+    tp = res["P-SPH"][0]
     marks = [x for x in (2.0, 4.0, 8.0) if x <= tp[-1] + 1e-9] or [float(tp[-1])]
-    return [Row("blob", "surviving cloud mass fraction at t/t_cc = " +
-                ", ".join(f"{x:g}" for x in marks),
-                ", ".join(f"{at(tp, fp, x):.2f}" for x in marks),
-                ", ".join(f"{at(td, fd, x):.2f}" for x in marks),
-                "grid codes and P-SPH disrupt the cloud, density SPH keeps it (Agertz+07)",
-                None, {"t": tp, "psph": fp, "density": fd})]
+    rows = []
+    for suffix in ("", " + conductivity"):
+        if "P-SPH" + suffix not in res:
+            continue
+        (tp, fp, _, _), (td, fd, _, _) = res["P-SPH" + suffix], res["density SPH" + suffix]
+        rows.append(Row("blob", "surviving cloud mass fraction" + (
+                        f" (alpha_C = {COND['hydro.conductivity']})" if suffix else "") +
+                        " at t/t_cc = " + ", ".join(f"{x:g}" for x in marks),
+                        ", ".join(f"{at(tp, fp, x):.2f}" for x in marks),
+                        ", ".join(f"{at(td, fd, x):.2f}" for x in marks),
+                        "grid codes and P-SPH disrupt the cloud, density SPH keeps it (Agertz+07)",
+                        None, {"t": tp, "psph": fp, "density": fd}))
+    return rows
 
 
 BOOST = [142.3, -31.4]
@@ -239,7 +254,9 @@ def report_keplerian(prob, dirs, out, level):
 
 GALILEAN = {"ics.resolution": 32, "output.interval": 0.1, "output.times": []}
 PROBLEMS = {
-    "square": Problem("square", {"P-SPH": {}, "density SPH": DENSITY}, report_square,
+    "square": Problem("square", {"P-SPH": {}, "density SPH": DENSITY,
+                                 "P-SPH + conductivity": COND,
+                                 "density SPH + conductivity": DENSITY | COND}, report_square,
                       {"smoke": {"ics.resolution": 24, "simulation.t_end": 0.25,
                                  "output.times": []}}),
     "galilean": Problem("square", {k: v | GALILEAN for k, v in
@@ -263,7 +280,9 @@ PROBLEMS = {
                              report_kh_rollup,
                              {"smoke": {"ics.resolution": 16, "simulation.t_end": 0.5,
                                         "output.interval": 0.25}}),
-    "blob": Problem("blob", {"P-SPH": {}, "density SPH": DENSITY}, report_blob,
+    "blob": Problem("blob", {"P-SPH": {}, "density SPH": DENSITY,
+                             "P-SPH + conductivity": COND,
+                             "density SPH + conductivity": DENSITY | COND}, report_blob,
                     {"smoke": {"ics.resolution": 12, "simulation.t_end": 0.31622776601683794,
                                "output.interval": 0.15811388300841897}}),
     "keplerian": Problem("keplerian", {"P-SPH": {}, "P-SPH constant alpha":

@@ -61,6 +61,16 @@ def test_sod_1d(tmp_path, scheme, individual):
         assert np.max(np.abs(e["px"])) < 1e-13 * pscale
 
 
+@pytest.mark.parametrize("scheme", ["pressure-entropy", "density-entropy"])
+def test_sod_1d_with_conductivity_conserves_energy(tmp_path, scheme):
+    run = _copy("sod_1d", tmp_path)
+    _run(run, f"hydro.scheme={scheme}", "hydro.conductivity=0.25")
+    parts, hdr = read_snapshot(run / "output" / "snapshot_001.hdf5")
+    assert riemann_l1(parts, hdr, *SOD, 1.4, 1.0, (0.6, 1.5)) < 0.010
+    e = _energy(run / "output")
+    assert abs(e["total"][-1] / e["total"][0] - 1) < 3e-4
+
+
 def _sod3d(tmp_path, *extra):
     run = _copy("sod", tmp_path)
     _run(run, "ics.resolution=32", "simulation.box_size=[2.0, 0.25, 0.25]", *extra)

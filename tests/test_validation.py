@@ -33,6 +33,13 @@ def test_square_psph_pressure_blip_much_smaller_than_density_sph(rows):
     assert r.data["density SPH"] > 0.2       # the density-SPH blip is really there
 
 
+def test_conductivity_reduces_the_density_sph_blip(rows):
+    without = _rows(rows, "square")[0].data
+    with_c = _rows(rows, "square")[3].data
+    assert with_c["density"] < 0.5 * without["density SPH"], (with_c, without)
+    assert with_c["psph"] < without["P-SPH"] * 1.2
+
+
 def test_galilean_invariance_to_round_off(rows):
     r, ref = _rows(rows, "galilean")
     for scheme in ("P-SPH", "density SPH"):

@@ -59,6 +59,7 @@ class HydroParams:
     alpha_min: float = 0.05
     alpha_max: float = 2.0
     viscosity_decay: float = 0.05
+    conductivity: float = 0.0    # alpha_C of the artificial conductivity (0: off)
     h_tolerance: float = 1e-3
     h_max_iterations: int = 60
     h_min: float = 0.0
@@ -189,9 +190,14 @@ class Hydro:
         Z = self.scheme.coupling_weights(x, s.y, p.gamma)
         with np.errstate(invalid="ignore", divide="ignore"):   # 0/0 for non-gas, never read
             Q = x * parts.P_bar / s.y ** 2
+        if p.conductivity > 0:
+            u = parts.A * parts.rho_bar ** (p.gamma - 1.0) / (p.gamma - 1.0)
+        else:
+            u = parts.P_bar                     # not read
         force_pass(*walk_args(tree, active), parts.pos, parts.vel, parts.mass, parts.h, x, Q,
                    self.F, parts.rho, parts.c, self.alpha_eff, parts.div_v,
                    parts.time_bin, Z, active, self.period, p.dim, self.kid, self.sigma,
+                   u, parts.P_bar, p.conductivity,
                    parts.acc, self.du_visc, parts.v_sig, self.R, self.max_ngb_bin,
                    self.min_inactive_bin, self.S, gas, track)
         if not track and bins.size:     # one bin b for all gas: the neighbour bins are b too

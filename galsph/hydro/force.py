@@ -9,8 +9,12 @@ factors F_i (f_ij = 1 - F_i/x_j, number-density h-constraint):
 
 with Pi_ij = -(alpha_i + alpha_j)/4 v_sig,ij w_ij / rho_ij for w_ij = v_ij.r_ij/r < 0,
 v_sig,ij = c_i + c_j - 3 w_ij, rho_ij = (rho_i + rho_j)/2 (mass densities), dWbar = (dW(H_i) + dW(H_j))/2,
-and the viscous heating du_i/dt = 1/2 sum_j m_j Pi_ij w_ij dWbar_ij/dr.  Q_i = x_i P_i / y_i^2 is
-precomputed per particle.  The pass also returns
+and the viscous heating du_i/dt = 1/2 sum_j m_j Pi_ij w_ij dWbar_ij/dr.  Optional artificial
+conductivity (psph.md §3.4, GIZMO's pressure-jump limiter):
+du_i/dt += alpha_C sum_j m_j v_u,ij (u_i - u_j) dWbar_ij/dr / rho_ij with
+v_u,ij = v_sig,ij |P_i - P_j| / (P_i + P_j), so it acts at pressure jumps (shocks, blips), not
+across contacts in pressure equilibrium; it is antisymmetric, so it conserves energy.
+Q_i = x_i P_i / y_i^2 is precomputed per particle.  The pass also returns
 v_sig,i = max_j v_sig,ij, the CD10 ratio R_i = sum_j sign(div v_j) m_j W_ij(H_i) / rho_i, the
 largest time bin (shortest step) among the neighbours r_ij < max(H_i, H_j) and the smallest among
 the inactive ones (for the limiter and its wake-ups), and
@@ -36,10 +40,10 @@ def _sign(v):
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
 def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                pos, vel, mass, h, x, Q, F, rho, c, alpha, div_v, time_bin, Z, active, period,
-               dim, kernel, sigma,
+               dim, kernel, sigma, u, P, alpha_c,
                acc, du_visc, v_sig, R, max_ngb_bin, min_inactive_bin, S, gas, track_bins):
-    """Hydro accelerations, viscous heating, v_sig, R, S and neighbour bins (active particles;
-    the bins only if track_bins, else the caller fills them)."""
+    """Hydro accelerations, viscous (+ conductive) heating, v_sig, R, S and neighbour bins
+    (active particles; the bins only if track_bins, else the caller fills them)."""
     dnorm = np.empty(h.shape[0])            # sigma / H_j^(d+1), for dW(H_j)/dr
     hinv = np.empty(h.shape[0])
     for j in prange(h.shape[0]):
@@ -138,6 +142,9 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                 dWbar = 0.5 * (dWi + dWj)
                 fpair += mass[j] * Pi * dWbar
                 du += 0.5 * mass[j] * Pi * w * dWbar
+                if alpha_c > 0.0:           # conduction, limited to pressure jumps
+                    vu = vs * abs(P[i] - P[j]) / (P[i] + P[j])
+                    du += alpha_c * vu * mass[j] * (u[i] - u[j]) * dWbar / (0.5 * (rho[i] + rho[j]))
                 f = fpair * rinv
                 ax -= f * dx
                 ay -= f * dy
