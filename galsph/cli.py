@@ -110,9 +110,13 @@ def _run(args):
 
 
 def _validate(args):
-    from .validate import table, validate
-    rows = validate(args.names, level=args.level, out=args.out, rerun=args.rerun,
-                    echo=lambda m: sys.stderr.write(m + "\n"))
+    from .validate import Interrupted, table, validate
+    try:
+        rows = validate(args.names, level=args.level, out=args.out, rerun=args.rerun,
+                        echo=lambda m: sys.stderr.write(m + "\n"))
+    except Interrupted as exc:
+        sys.stderr.write(f"galsph: {exc}\n")
+        return 3
     text = table(rows)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / f"table_{args.level}.md").write_text(text + "\n")

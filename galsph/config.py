@@ -141,6 +141,16 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "timestep_fraction": Key("float", 0.01, min=0.0, max=1.0, exclusive_min=True,
                                  help="dt <= this fraction of the local orbital period"),
     },
+    "turbulence": {
+        "on": Key("bool", False, help="solenoidal Ornstein-Uhlenbeck driving (periodic 3D cube)"),
+        "acceleration": _num(0.0, default=0.2, excl=True, help="rms acceleration of the field"),
+        "k_min": _num(0.0, default=1.0, excl=True, help="driven |n| range, k = 2 pi n / L"),
+        "k_max": _num(0.0, default=3.0, excl=True),
+        "t_corr": _num(0.0, default=1.0, excl=True, help="correlation time of the OU process"),
+        "dt_update": _num(0.0, default=0.01, excl=True, help="the field changes at multiples "
+                                                             "of this"),
+        "seed": _num(0, default=1, kind="int"),
+    },
     "restart": {
         "every_minutes": _num(0.0, default=60.0, help="checkpoint every this many minutes of "
                                                      "wall time (0 = never)"),
@@ -255,6 +265,7 @@ class Config:
     gravity: MappingProxyType
     output: MappingProxyType
     potential: MappingProxyType
+    turbulence: MappingProxyType
     restart: MappingProxyType
     ics: MappingProxyType          # raw; validated by the problem's own schema in run.py
 
@@ -312,6 +323,13 @@ def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
     if centre and len(centre) != sim["dimensions"]:
         raise ConfigError(f"{file}: [potential] centre = {_toml_repr(centre)}: must have one "
                           f"entry per dimension (dimensions = {sim['dimensions']})")
+    turb = sections["turbulence"]
+    if turb["on"] and not (sim["dimensions"] == 3 and sim["periodic"] and
+                           len(set(sim["box_size"])) == 1):
+        raise ConfigError(f"{file}: [turbulence] on = true: needs a periodic cube in 3D "
+                          "([simulation] dimensions = 3, periodic = true, equal box_size)")
+    if turb["k_max"] < turb["k_min"]:
+        raise ConfigError(f"{file}: [turbulence] k_max = {turb['k_max']:g}: must be >= k_min")
     d = sections["output"]["directory"]
     if not d or Path(d).is_absolute() or ".." in Path(d).parts or Path(d) == Path("."):
         raise ConfigError(f"{file}: [output] directory = {_toml_repr(d)}: must be a relative "

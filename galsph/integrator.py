@@ -351,6 +351,9 @@ class Integrator:
         arrays |= {f"hydro/{k}": v for k, v in self.hydro.state().items()}
         if self.tree is not None:
             arrays |= {f"tree/{k}": v for k, v in self.tree._asdict().items()}
+        for n, src in enumerate(self.sources):
+            if hasattr(src, "state"):
+                arrays |= {f"source{n}/{k}": v for k, v in src.state().items()}
         tl = self.timeline
         scalars = {"t": self.t, "ti": int(self.ti), "step_count": self.step_count,
                    "updates": self.updates, "active_since_build": self.active_since_build,
@@ -368,6 +371,9 @@ class Integrator:
         self.hydro.restore(group("hydro"))
         tree = group("tree")
         self.tree = treemod.Tree(**tree) if tree else None
+        for n, src in enumerate(self.sources):
+            if hasattr(src, "restore"):
+                src.restore(group(f"source{n}"))
         self.t = scalars["t"]
         self.ti = int(scalars["ti"])
         self.step_count = scalars["step_count"]

@@ -86,7 +86,8 @@ def configure(rundir: Path, overrides: dict | None = None, raw: dict | None = No
 def make_sources(cfg, dim, box) -> dict:
     """The configured physics modules: {section name: source term}."""
     from galsph.physics import MODULES      # registry read by the run layer only (DESIGN §1)
-    ctx = {"dim": dim, "box": box, "G_physical": units.G_CODE}
+    ctx = {"dim": dim, "box": box, "G_physical": units.G_CODE,
+           "t_begin": cfg.simulation["t_begin"]}
     out = {}
     for name, factory in MODULES.items():
         src = factory(getattr(cfg, name), ctx)

@@ -224,6 +224,34 @@ def report_blob(prob, dirs, out, level):
     return rows
 
 
+def report_turbulence(prob, dirs, out, level):
+    """Velocity power spectrum at steady state: slope over the fit range against -5/3, and the
+    wavenumber where k^(5/3) E(k) has fallen to half its value at the start of the fit range
+    (where dissipation sets in)."""
+    k_fit = (2.0, 4.0) if level == "smoke" else (4.0, 8.0)
+    t_steady = 0.5 if level == "smoke" else 6.0
+    res, rows = {}, []
+    for label, d in dirs.items():
+        p, _ = read_snapshot(V.snapshots(Path(d) / "output")[0][1])
+        n_grid = int(round((p.n / 2) ** (1.0 / 3.0))) * 2      # BCC: 2 particles per cell
+        res[label] = V.turbulence_series(Path(d) / "output", n_grid, t_steady)
+    V.turbulence_plot(res, k_fit, out / "turbulence.png")
+    vals = {}
+    for label, (t, mach, k, E) in res.items():
+        comp = E * k ** (5.0 / 3.0)
+        ref = np.interp(k_fit[0], k, comp)
+        below = np.flatnonzero((k > k_fit[0]) & (comp < 0.5 * ref))
+        vals[label] = (V.spectrum_slope(k, E, *k_fit), float(np.mean(mach[t >= t_steady])),
+                       float(k[below[0]]) if below.size else float("nan"))
+    a, b = vals["P-SPH"], vals["density SPH"]
+    rows.append(Row("turbulence", f"E(k) slope over k = {k_fit[0]:g}-{k_fit[1]:g} (t >= "
+                    f"{t_steady:g}); rms Mach", f"{a[0]:.2f}; {a[1]:.2f}", f"{b[0]:.2f}; {b[1]:.2f}",
+                    "-5/3 (Kolmogorov); Mach ~0.3", None, {"psph": a, "density": b}))
+    rows.append(Row("turbulence", "k where k^(5/3) E(k) falls to half (dissipation)",
+                    f"{a[2]:g}", f"{b[2]:g}", "larger is less numerical dissipation"))
+    return rows
+
+
 BOOST = [142.3, -31.4]
 
 
@@ -285,6 +313,10 @@ PROBLEMS = {
                              "density SPH + conductivity": DENSITY | COND}, report_blob,
                     {"smoke": {"ics.resolution": 12, "simulation.t_end": 0.31622776601683794,
                                "output.interval": 0.15811388300841897}}),
+    "turbulence": Problem("turbulence", {"P-SPH": {}, "density SPH": DENSITY},
+                          report_turbulence,
+                          {"smoke": {"ics.resolution": 8, "simulation.t_end": 1.0,
+                                     "output.interval": 0.25, "turbulence.acceleration": 0.6}}),
     "keplerian": Problem("keplerian", {"P-SPH": {}, "P-SPH constant alpha":
                                        {"hydro.viscosity": "constant", "hydro.alpha": 1.0},
                                        "density SPH": DENSITY},
@@ -309,22 +341,35 @@ def _smoke_variants(name, prob):
 
 
 # -- running -----------------------------------------------------------------------------------
+class Interrupted(RuntimeError):
+    """A variant stopped cleanly before its end (STOP file, signal); `galsph validate` again
+    continues it from its checkpoint."""
+
+
 def run_variant(src: Path, dest: Path, overrides: dict, rerun=False) -> Path:
-    """Run runs/<src>/config.toml with overrides in `dest` (skipped when already complete)."""
+    """Run runs/<src>/config.toml with overrides in `dest`: skipped when already complete,
+    continued from its checkpoint when it was stopped (same overrides), else started afresh."""
+    from .io import checkpoint as ckpt
     from .run import Run
-    done = dest / "output" / "restart" / "latest"
-    if done.exists() and not rerun and (dest / "overrides.txt").exists() and \
-            (dest / "overrides.txt").read_text() == repr(sorted(overrides.items())):
-        from .io import checkpoint as ckpt
-        meta = ckpt.read_meta(ckpt.checkpoints(dest / "output" / "restart")[0])
+    sets = dict(overrides) | {"output.progress": False}
+    same = (dest / "overrides.txt").exists() and \
+        (dest / "overrides.txt").read_text() == repr(sorted(overrides.items()))
+    found = ckpt.checkpoints(dest / "output" / "restart") if same and not rerun else []
+    if found:
+        meta = ckpt.read_meta(found[0])
         if meta["integrator"]["t"] >= meta["config"]["simulation"]["t_end"]:
             return dest
-    if dest.exists():
-        shutil.rmtree(dest)
-    dest.mkdir(parents=True)
-    shutil.copy(src / "config.toml", dest / "config.toml")
-    (dest / "overrides.txt").write_text(repr(sorted(overrides.items())))
-    Run(dest, dict(overrides) | {"output.progress": False}).execute()
+        out = Run(dest, sets, restart=True).execute()
+    else:
+        if dest.exists():
+            shutil.rmtree(dest)
+        dest.mkdir(parents=True)
+        shutil.copy(src / "config.toml", dest / "config.toml")
+        (dest / "overrides.txt").write_text(repr(sorted(overrides.items())))
+        out = Run(dest, sets).execute()
+    if out.stopped:
+        raise Interrupted(f"{dest}: stopped ({out.stopped}); run galsph validate again to "
+                          "continue it")
     return dest
 
 

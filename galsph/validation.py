@@ -516,3 +516,92 @@ def blob_report(rundir, png="blob.png"):
         print(f"{label}: surviving cloud fraction " + ", ".join(f"{x:.2f} (t = {y:.1f} t_cc)"
                                                                for y, x in zip(t, f)))
     blob_plot(results, Path(rundir) / png)
+
+
+# -- driven turbulence ------------------------------------------------------------------------------
+def velocity_power_spectrum(parts, L, n_grid):
+    """E(k) of the mass-weighted velocity field on an n_grid^3 CIC mesh of the periodic cube of
+    side L: E(k) dk = 1/2 sum over the shell of |v_k|^2, k in units of 2 pi / L (integers),
+    normalised so that sum_k E(k) = 1/2 <v^2>."""
+    from galsph.pm import cic_deposit
+    m = parts.mass
+    pos = np.ascontiguousarray(np.mod(parts.pos, L))
+    rho = cic_deposit(pos, m, n_grid, L)
+    v_hat = []
+    for d in range(3):
+        mv = cic_deposit(pos, np.ascontiguousarray(m * parts.vel[:, d]), n_grid, L)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            v = np.where(rho > 0, mv / rho, 0.0)
+        v_hat.append(np.fft.rfftn(v) / v.size)
+    k1 = np.fft.fftfreq(n_grid, 1.0 / n_grid)
+    kz = np.fft.rfftfreq(n_grid, 1.0 / n_grid)
+    kk = np.sqrt(k1[:, None, None] ** 2 + k1[None, :, None] ** 2 + kz[None, None, :] ** 2)
+    weight = np.full(kk.shape, 2.0)              # rfft: the k_z > 0 half counts twice
+    weight[..., 0] = 1.0
+    if n_grid % 2 == 0:
+        weight[..., -1] = 1.0
+    power = 0.5 * sum(np.abs(vh) ** 2 for vh in v_hat) * weight
+    shell = np.rint(kk).astype(np.int64)
+    E = np.bincount(shell.ravel(), weights=power.ravel())
+    k = np.arange(len(E))
+    keep = (k >= 1) & (k <= n_grid // 2)
+    return k[keep].astype(float), E[keep]
+
+
+def spectrum_slope(k, E, k_lo, k_hi):
+    sel = (k >= k_lo) & (k <= k_hi) & (E > 0)
+    return float(np.polyfit(np.log(k[sel]), np.log(E[sel]), 1)[0])
+
+
+def turbulence_series(outdir, n_grid, t_steady):
+    """Mean E(k) over the snapshots with t >= t_steady, and the rms Mach number of each
+    (c = the sound speed of the run, from P_bar and rho_bar)."""
+    spectra, mach, times = [], [], []
+    for t, path in snapshots(outdir):
+        p, h = read_snapshot(path)
+        L = float(np.asarray(h["BoxSizeXYZ"]).max())
+        gamma = float(h.get("Gamma", 5.0 / 3.0))
+        c = np.sqrt(gamma * np.median(p.P_bar / p.rho_bar))
+        times.append(t)
+        mach.append(float(np.sqrt(np.mean(np.sum(p.vel ** 2, axis=1))) / c))
+        if t >= t_steady:
+            k, E = velocity_power_spectrum(p, L, n_grid)
+            spectra.append(E)
+    if not spectra:
+        raise ValueError(f"{outdir}: no snapshot at t >= {t_steady:g}")
+    return np.array(times), np.array(mach), k, np.mean(spectra, axis=0)
+
+
+def turbulence_plot(results, k_fit, path):
+    """results: {label: (t, mach, k, E)} -> compensated spectra k^(5/3) E(k) and Mach(t)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.3))
+    for i, (label, (t, mach, k, E)) in enumerate(results.items()):
+        c = COLOURS[i % len(COLOURS)]
+        s = spectrum_slope(k, E, *k_fit)
+        ax[0].loglog(k, E * k ** (5.0 / 3.0), "o-", ms=3, color=c,
+                     label=f"{label}: slope {s:.2f} (k = {k_fit[0]:g}-{k_fit[1]:g})")
+        ax[1].plot(t, mach, "o-", ms=3, color=c, label=label)
+    ax[0].axvspan(*k_fit, color="0.9")
+    ax[0].set_xlabel("k / (2 pi / L)")
+    ax[0].set_ylabel("k^(5/3) E(k)")
+    ax[0].legend(fontsize=8)
+    ax[1].set_xlabel("t")
+    ax[1].set_ylabel("rms Mach number")
+    ax[1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def turbulence_report(rundir, png="turbulence.png", t_steady=6.0, k_fit=(4.0, 8.0)):
+    results = {}
+    for label, d in _outputs(rundir).items():
+        p, _ = read_snapshot(snapshots(d)[0][1])
+        n_grid = int(round(p.n ** (1.0 / 3.0)))
+        t_s = min(t_steady, snapshots(d)[-1][0])
+        results[label] = turbulence_series(d, n_grid, t_s)
+        t, mach, k, E = results[label]
+        print(f"{label}: rms Mach {np.mean(mach[t >= t_s]):.3f} (t >= {t_s:g}), slope "
+              f"{spectrum_slope(k, E, *k_fit):.2f} over k = {k_fit[0]:g}-{k_fit[1]:g}")
+    turbulence_plot(results, k_fit, Path(rundir) / png)

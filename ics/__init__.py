@@ -18,5 +18,6 @@ PROBLEMS = {
     "gresho": (flows.GRESHO_SCHEMA, flows.make_gresho),
     "keplerian": (disks.KEPLERIAN_SCHEMA, disks.make_keplerian),
     "blob": (clouds.BLOB_SCHEMA, clouds.make_blob),
+    "uniform": (flows.UNIFORM_SCHEMA, flows.make_uniform),
     "file": (file.FILE_SCHEMA, file.make_file),
 }

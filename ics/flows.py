@@ -2,7 +2,8 @@
 the square (pressure blip), Kelvin-Helmholtz layers (SWIFT's growth-rate ramp, McNally et al.
 2012, a sharp contact) and the Gresho-Chan vortex.  Every problem takes a bulk `velocity` for
 the Galilean-invariance test.  Density contrasts are made with equal-mass particles: the dense
-region is a finer lattice (rows whose spacing follows rho^(-1/2) for smooth profiles).
+region is a finer lattice (rows whose spacing follows rho^(-1/2) for smooth profiles).  Also
+`uniform` gas at rest in any dimension (the start of driven turbulence).
 """
 from __future__ import annotations
 
@@ -199,3 +200,27 @@ def make_gresho(params, ctx) -> Particles:
     n = len(pts)
     rho = np.full(n, params["rho"])
     return _gas(pts, rho * vol, rho, P, vel, params["velocity"], ctx)
+
+
+UNIFORM_SCHEMA = {
+    "problem": Key("str", "uniform"),
+    "rho": Key("float", 1.0, **_POS),
+    "c": Key("float", 1.0, **_POS, help="sound speed: P = rho c^2 / gamma"),
+    "resolution": Key("int", 32, min=2, max=100000, help="lattice cells per unit length"),
+    "lattice": Key("str", "auto", choices=("auto", "cubic", "bcc"), help="auto: bcc in 3D"),
+}
+
+
+def make_uniform(params, ctx) -> Particles:
+    """Gas at rest at uniform density and pressure (any dimension; the start of driven
+    turbulence)."""
+    dim, box = ctx["dim"], np.asarray(ctx["box"], dtype=np.float64)
+    kind = params["lattice"] if params["lattice"] != "auto" else ("bcc" if dim == 3 else "cubic")
+    pts, vol = block(np.zeros(3), box, 1.0 / params["resolution"], dim, kind)
+    n = len(pts)
+    rho = np.full(n, params["rho"])
+    P = params["rho"] * params["c"] ** 2 / ctx["gamma"]
+    parts = Particles.gas(pts, np.zeros((n, 3)), rho * vol,
+                          h=np.full(n, support_radius(1.0 / vol, ctx["n_ngb"], dim)))
+    parts.extra["A"] = np.full(n, P / params["rho"] ** ctx["gamma"])
+    return parts

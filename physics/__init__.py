@@ -4,7 +4,8 @@ Each module implements the `SourceTerm` interface of DESIGN §3 and is registere
 (config section name -> factory(section, ctx) returning the source term or None), which
 `galsph.run` reads; the core never imports these modules directly.  Energy changes enter
 pressure-entropy SPH as rates over a step (psph.md §6.2).  Optional methods:
-`potential_energy(parts)` (added to energy.csv's potential column).
+`potential_energy(parts)` (added to energy.csv's potential column), `state()` -> dict of arrays
+and `restore(dict)` (what the module carries between steps, for checkpoints).
 """
 from __future__ import annotations
 
@@ -21,6 +22,6 @@ class SourceTerm(Protocol):
         """Change A, v, mass or types of the active particles over dt."""
 
 
-from . import potentials
+from . import potentials, turbulence
 
-MODULES = {"potential": potentials.from_config}
+MODULES = {"potential": potentials.from_config, "turbulence": turbulence.from_config}

@@ -24,6 +24,9 @@ PROBLEMS = {   # small versions of the run directories, individual timesteps (th
                     "simulation.t_end=0.1", "output.times=[0.05]"]),
     "sedov": ("sedov", ["ics.resolution=14", "simulation.t_end=0.01", "output.times=[0.004]"]),
     "evrard": ("evrard", ["ics.n=1500", "simulation.t_end=0.3", "output.times=[0.1]"]),
+    # a source term with state of its own (the OU amplitudes), updated every 0.01
+    "turbulence": ("turbulence", ["ics.resolution=6", "simulation.t_end=0.3",
+                                  "output.interval=0.1", "turbulence.acceleration=1.0"]),
 }
 
 
@@ -85,7 +88,8 @@ def test_restart_is_bit_exact(tmp_path, problem, threads):
         assert out.stopped == f"--max-steps {n_steps // 2}"
         mid, meta = _final_state(split)      # stopped inside a segment, with bins that differ
         assert meta["integrator"]["ti"] < 2 ** 56
-        assert len(np.unique(mid["particles/time_bin"])) > 1
+        if problem != "turbulence":          # (uniform gas: one bin for all)
+            assert len(np.unique(mid["particles/time_bin"])) > 1
         out = Run(split, _overrides(sets), restart=True).execute()
         assert out.stopped is None
     finally:

@@ -23,7 +23,7 @@ def test_every_problem_reports_and_plots(rows):
     out = rows[-1]
     assert {r.problem for r in rows[:-1]} == set(PROBLEMS)
     for png in ("square.png", "galilean.png", "kh_growth.png", "gresho.png", "keplerian.png",
-                "kh_mcnally.png", "kh_contrast10.png", "blob.png"):
+                "kh_mcnally.png", "kh_contrast10.png", "blob.png", "turbulence.png"):
         assert (out / png).stat().st_size > 10000, png
 
 
@@ -77,6 +77,12 @@ def test_blob_density_sph_holds_the_cloud_together_longer(rows):
     d = _rows(rows, "blob")[0].data
     assert d["psph"][-1] < d["density"][-1], d
     assert d["psph"][0] == d["density"][0] == 1.0
+
+
+def test_driven_turbulence_reaches_a_subsonic_cascade(rows):
+    slope, mach, _ = _rows(rows, "turbulence")[0].data["psph"]
+    assert 0.15 < mach < 1.0, mach
+    assert -4.0 < slope < -1.0, slope          # energy falls off from the driving scale
 
 
 def test_keplerian_ring_keeps_circular_orbits_with_the_switch(rows):
