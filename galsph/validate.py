@@ -336,8 +336,11 @@ PROBLEMS = {
 
 
 def _smoke_variants(name, prob):
-    """At smoke level: the largest resolutions dropped (kh_growth: 256; gresho: 128)."""
-    return {k: v for k, v in prob.variants.items() if "256" not in k and "128" not in k}
+    """At smoke level: the higher resolutions dropped (kh_growth 256; gresho 64 and 128), and
+    conductivity only on the square."""
+    return {k: v for k, v in prob.variants.items()
+            if not any(n in k for n in ("64", "128", "256"))
+            and (name == "square" or "conductivity" not in k)}
 
 
 # -- running -----------------------------------------------------------------------------------
