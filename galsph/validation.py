@@ -18,6 +18,12 @@ from .io.snapshot import read_snapshot
 SCHEME_LABEL = {"pressure-entropy": "P-SPH", "density-entropy": "density SPH"}
 
 
+def _finish(plt, fig, path, dpi):
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+
+
 def snapshots(outdir):
     """[(time, path)] of the numbered snapshots of one output directory, in time order."""
     out = []
@@ -89,9 +95,7 @@ def square_plot(results, path, P0):
         ax[row, 2].set_ylim(-0.6, 0.6)
         ax[row, 2].set_xlabel("distance to the initial edge (box units)")
         ax[row, 2].set_ylabel("P / P0 - 1")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    _finish(plt, fig, path, 90)
 
 
 # -- Galilean invariance ------------------------------------------------------------------------
@@ -125,9 +129,7 @@ def galilean_plot(curves, path):
     ax.set_xlabel("t")
     ax.set_ylabel("max |dv| / c against the unboosted run")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _finish(plt, fig, path, 100)
 
 
 # -- Kelvin-Helmholtz growth ---------------------------------------------------------------------
@@ -205,9 +207,7 @@ def kh_growth_plot(series, sigma_theory, path):
     ax.set_xlabel("t")
     ax.set_ylabel("vertical kinetic energy")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _finish(plt, fig, path, 100)
 
 
 # -- Gresho vortex ----------------------------------------------------------------------------
@@ -242,9 +242,7 @@ def gresho_plot(profiles, path):
         a.set_title(label, fontsize=9)
         a.set_xlabel("r")
     ax[0, 0].set_ylabel("v_phi")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    _finish(plt, fig, path, 90)
 
 
 # -- run-directory reports (runs/<name>/analyse.py) ----------------------------------------------
@@ -377,9 +375,7 @@ def disk_plot(results, path):
     ax[n + 1].set_xlabel("orbits at r = 1")
     ax[n + 1].set_ylabel("mass fraction on circular orbits")
     ax[n + 1].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    _finish(plt, fig, path, 90)
 
 
 def keplerian_report(rundir, png="keplerian.png"):
@@ -434,9 +430,7 @@ def kh_rollup_plot(results, times, path):
     ax_amp.set_xlabel("t")
     ax_amp.set_ylabel("seeded-mode amplitude of v_y")
     ax_amp.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    _finish(plt, fig, path, 90)
 
 
 def kh_rollup_report(rundir, png="kh_rollup.png", mode=2):
@@ -495,9 +489,7 @@ def blob_plot(results, path):
     ax[-1].set_ylabel("surviving cloud mass fraction")
     ax[-1].set_ylim(0, 1.1)
     ax[-1].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    _finish(plt, fig, path, 90)
 
 
 def blob_report(rundir, png="blob.png"):
@@ -589,9 +581,7 @@ def turbulence_plot(results, k_fit, path):
     ax[1].set_xlabel("t")
     ax[1].set_ylabel("rms Mach number")
     ax[1].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    _finish(plt, fig, path, 90)
 
 
 def turbulence_report(rundir, png="turbulence.png", t_steady=6.0, k_fit=(4.0, 8.0)):
