@@ -34,13 +34,6 @@ def snapshots(outdir):
     return out
 
 
-def snapshot_at(outdir, t, tol=1e-9):
-    for time, path in snapshots(outdir):
-        if abs(time - t) <= tol * max(1.0, abs(t)):
-            return path
-    raise FileNotFoundError(f"{outdir}: no snapshot at t = {t:g}")
-
-
 # -- square test ------------------------------------------------------------------------------
 def interface_particles(parts, box):
     """Particles within their support radius of a particle of the other phase (the phase is
