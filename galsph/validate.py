@@ -137,16 +137,24 @@ def report_kh_growth(prob, dirs, out, level):
         series[label] = V.kh_growth_series(Path(d) / "output", ics["mode"], U0)
     V.kh_growth_plot(series, sigma_lin, out / "kh_growth.png")
     for label, (t, e, em, sigma, t0, t1) in series.items():
-        if not label.startswith("P-SPH"):
+        if not label.startswith("P-SPH") or label.endswith("boosted"):
             continue
         other = series.get(label.replace("P-SPH", "density SPH"))
         err = sigma / sigma_lin - 1
-        rows.append(Row("kh_growth", f"growth rate sigma ({label[6:] or '128'}^2), fit "
+        res = prob.levels.get(level, {}).get("ics.resolution", label[6:] or "128")
+        rows.append(Row("kh_growth", f"growth rate sigma ({res}^2), fit "
                         f"t = {t0:.2f}-{t1:.2f}", f"{sigma:.3f} ({100 * err:+.1f} %)",
                         f"{other[3]:.3f}" if other else "", f"{sigma_lin:.3f} (linear theory)",
                         abs(err) < 0.10 if "256" in label else None,
                         {"sigma": sigma, "sigma_density": other[3] if other else None,
                          "sigma_theory": sigma_lin}))
+    if "P-SPH boosted" in series:
+        s0, s1 = series["P-SPH"][3], series["P-SPH boosted"][3]
+        res = prob.levels.get(level, {}).get("ics.resolution", 128)
+        rows.append(Row("kh_growth", f"growth rate with the boost (142.3, -31.4) ({res}^2)",
+                        f"{s1:.4f} ({100 * (s1 / s0 - 1):+.2f} % from unboosted)", "",
+                        "within 1 % of the unboosted rate", bool(abs(s1 / s0 - 1) < 0.01),
+                        {"sigma": s0, "sigma_boosted": s1}))
     return rows
 
 
@@ -296,6 +304,7 @@ PROBLEMS = {
                         {"smoke": {"ics.resolution": 16, "simulation.t_end": 0.1,
                                    "output.interval": 0.05}}),
     "kh_growth": Problem("kh_growth", {"P-SPH": {}, "density SPH": DENSITY,
+                                       "P-SPH boosted": {"ics.velocity": [142.3, -31.4]},
                                        "P-SPH 256": {"ics.resolution": 256,
                                                      "output.interval": 0.1}},
                          report_kh_growth,

@@ -129,23 +129,28 @@ def galilean_plot(curves, path):
 def mode_amplitude(parts, header, mode):
     """Amplitude of the seeded mode of v_y at the layers (McNally et al. 2012, eq. 7-10 with
     mass weights): A = 2 |sum m w v_y exp(-i k x)| / sum m w, w = exp(-k |y - y_layer|) (the
-    decay of the linear eigenfunction away from the nearest layer), k = 2 pi mode / L_x."""
+    decay of the linear eigenfunction away from the nearest layer), k = 2 pi mode / L_x; in the
+    frame of the centre of mass (the layers of a boosted run are followed back)."""
     box = np.asarray(header["BoxSizeXYZ"], dtype=np.float64)
-    x = np.mod(parts.pos[:, 0], box[0])
-    y = np.mod(parts.pos[:, 1], box[1]) / box[1]
+    v_cm = np.sum(parts.mass[:, None] * parts.vel, axis=0) / np.sum(parts.mass)
+    t = float(header["Time"])
+    x = np.mod(parts.pos[:, 0] - v_cm[0] * t, box[0])
+    y = np.mod(parts.pos[:, 1] - v_cm[1] * t, box[1]) / box[1]
     k = 2 * np.pi * mode / box[0]
     w = parts.mass * np.exp(-k * box[1] * np.minimum(np.abs(y - 0.25), np.abs(y - 0.75)))
-    z = np.sum(w * parts.vel[:, 1] * np.exp(-1j * k * x))
+    z = np.sum(w * (parts.vel[:, 1] - v_cm[1]) * np.exp(-1j * k * x))
     return 2.0 * abs(z) / np.sum(w)
 
 
 def vertical_energies(outdir, mode):
-    """t, E_y = sum 1/2 m v_y^2 and the seeded mode's share 1/2 M A^2 of every snapshot."""
+    """t, E_y = sum 1/2 m (v_y - v_cm,y)^2 and the seeded mode's share 1/2 M A^2 of every
+    snapshot."""
     t, e, e_mode = [], [], []
     for time, path in snapshots(outdir):
         p, h = read_snapshot(path)
+        vy = p.vel[:, 1] - np.sum(p.mass * p.vel[:, 1]) / np.sum(p.mass)
         t.append(time)
-        e.append(0.5 * float(np.sum(p.mass * p.vel[:, 1] ** 2)))
+        e.append(0.5 * float(np.sum(p.mass * vy ** 2)))
         e_mode.append(0.5 * float(np.sum(p.mass)) * mode_amplitude(p, h, mode) ** 2)
     return np.array(t), np.array(e), np.array(e_mode)
 

@@ -55,6 +55,8 @@ def test_kh_growth_rate_near_linear_theory(rows):
     assert 0.6 < d["sigma"] / d["sigma_theory"] < 1.5, d
     # uniform density and entropy: the two schemes are the same scheme
     assert d["sigma_density"] == pytest.approx(d["sigma"], rel=0.02)
+    boosted = [r for r in _rows(rows, "kh_growth") if "boost" in r.metric][0]
+    assert boosted.ok, boosted.data              # Galilean invariance: within 1 %
 
 
 def test_gresho_errors_small_and_smaller_with_the_wendland_kernel(rows):
