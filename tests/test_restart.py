@@ -398,3 +398,29 @@ def test_nan_during_the_run_stops_it_with_a_crash_snapshot(tmp_path, capsys, mon
     parts, hdr = read_snapshot(run / "output" / "crash_029.hdf5")
     bad = np.asarray(hdr["CrashParticleIDs"]).reshape(-1)
     assert bad.size == 1 and f"ids [{bad[0]}]" in err[0]
+
+
+def test_gadget_ic_file_with_dark_matter_from_the_masstable(tmp_path):
+    """Gas plus PartType1 whose masses are only in the header MassTable (no Masses dataset)."""
+    import h5py
+    run = tmp_path / "g"
+    run.mkdir()
+    (run / "config.toml").write_text(GADGET_RUN)
+    _gadget_ics(run / "ics.hdf5")
+    rng = np.random.default_rng(4)
+    with h5py.File(run / "ics.hdf5", "a") as f:
+        h = f["Header"].attrs
+        h["NumPart_ThisFile"] = np.array([400, 50, 0, 0, 0, 0], np.uint32)
+        h["NumPart_Total"] = np.array([400, 50, 0, 0, 0, 0], np.uint32)
+        mt = h["MassTable"]
+        mt[1] = 0.02
+        h["MassTable"] = mt
+        g = f.create_group("PartType1")
+        g.create_dataset("Coordinates", data=rng.random((50, 3)))
+        g.create_dataset("Velocities", data=np.zeros((50, 3)))
+        g.create_dataset("ParticleIDs", data=np.arange(1001, 1051, dtype=np.uint32))
+    assert cli.main(["run", str(run)]) == 0
+    p, hdr = read_snapshot(run / "output" / "snapshot_000.hdf5")
+    assert list(hdr["NumPart_ThisFile"][:2]) == [400, 50]
+    np.testing.assert_array_equal(p.mass[p.ptype == 1], 0.02)
+    assert np.all(p.h[p.ptype == 1] == 0) and np.all(p.h[p.ptype == 0] > 0)
