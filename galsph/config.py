@@ -356,7 +356,9 @@ def write_used(config: Config, resolved_ics: dict, path: Path, resolved: dict | 
 
 
 def physics_changes(old: dict, new: dict) -> list[tuple[str, str, Any, Any]]:
-    """(section, key, old value, new value) of every setting a restart may not change."""
+    """(section, key, old value, new value) of every setting a restart may not change.  A key
+    the checkpoint's (older) config does not have counts as its default, so a newer galsph
+    continues an older run as long as the new settings keep their defaults."""
     out = []
     for sec in sorted(set(old) | set(new)):
         mutable = RESTART_MUTABLE.get(sec, ())
@@ -364,8 +366,13 @@ def physics_changes(old: dict, new: dict) -> list[tuple[str, str, Any, Any]]:
             continue
         a, b = old.get(sec, {}), new.get(sec, {})
         for key in sorted(set(a) | set(b)):
-            if key not in mutable and a.get(key) != b.get(key):
-                out.append((sec, key, a.get(key), b.get(key)))
+            if key in mutable:
+                continue
+            schema = SCHEMA.get(sec, {}).get(key)
+            was = a.get(key, plain(schema.default) if key not in a and schema is not None
+                        and schema.default is not REQUIRED else None)
+            if was != b.get(key):
+                out.append((sec, key, was, b.get(key)))
     return out
 
 

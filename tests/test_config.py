@@ -222,3 +222,13 @@ def test_random_malformed_configs_exit_2_with_one_line(case):
         assert len(lines) == 1 and lines[0].startswith("galsph: "), (what, lines)
         assert "config.toml" in lines[0] and "Traceback" not in lines[0], (what, lines)
         assert not (run / "output").exists(), what
+
+
+def test_restart_check_treats_keys_an_older_checkpoint_lacks_as_defaults():
+    from galsph.config import physics_changes
+    old = {"hydro": {"gamma": 1.4}, "output": {"interval": 0.1}}
+    assert physics_changes(old, {"hydro": {"gamma": 1.4, "conductivity": 0.0},
+                                 "turbulence": {"on": False}, "output": {"interval": 0.5}}) == []
+    assert physics_changes(old, {"hydro": {"gamma": 1.4, "conductivity": 0.25}}) == \
+        [("hydro", "conductivity", 0.0, 0.25)]
+    assert physics_changes(old, {"hydro": {"gamma": 1.5}}) == [("hydro", "gamma", 1.4, 1.5)]
