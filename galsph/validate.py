@@ -360,12 +360,14 @@ class Interrupted(RuntimeError):
 
 def run_variant(src: Path, dest: Path, overrides: dict, rerun=False) -> Path:
     """Run runs/<src>/config.toml with overrides in `dest`: skipped when already complete,
-    continued from its checkpoint when it was stopped (same overrides), else started afresh."""
+    continued from its checkpoint when it was stopped (same config and overrides), else started
+    afresh."""
     from .io import checkpoint as ckpt
     from .run import Run
     sets = dict(overrides) | {"output.progress": False}
     same = (dest / "overrides.txt").exists() and \
-        (dest / "overrides.txt").read_text() == repr(sorted(overrides.items()))
+        (dest / "overrides.txt").read_text() == repr(sorted(overrides.items())) and \
+        (dest / "config.toml").read_text() == (src / "config.toml").read_text()
     found = ckpt.checkpoints(dest / "output" / "restart") if same and not rerun else []
     if found:
         meta = ckpt.read_meta(found[0])
