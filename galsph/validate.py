@@ -125,13 +125,7 @@ def report_galilean(prob, dirs, out, level):
 
 
 def report_kh_growth(prob, dirs, out, level):
-    from .exact import kh_linear
-    import tomllib
-    with open(RUNS / prob.rundir / "config.toml", "rb") as f:
-        ics = tomllib.load(f)["ics"]
-    U0 = 0.5 * abs(ics["v_in"] - ics["v_out"])
-    sigma_lin = kh_linear.shear_layer_growth_rate(2 * np.pi * ics["mode"], ics["width"], U0,
-                                                  ics["rho_in"], ics["P"], 5.0 / 3.0)
+    ics, U0, sigma_lin = V.kh_theory(RUNS / prob.rundir)
     series, rows = {}, []
     for label, d in dirs.items():
         series[label] = V.kh_growth_series(Path(d) / "output", ics["mode"], U0)
@@ -200,13 +194,7 @@ def report_kh_rollup(prob, dirs, out, level):
 
 
 def report_blob(prob, dirs, out, level):
-    import tomllib
-    from galsph.config import parse_section
-    from galsph.ics.clouds import BLOB_SCHEMA
-    with open(RUNS / prob.rundir / "config.toml", "rb") as f:
-        cfg = tomllib.load(f)
-    ics = parse_section(cfg["ics"], BLOB_SCHEMA, "config.toml", "ics")
-    gamma = cfg["hydro"]["gamma"]
+    ics, gamma = V.problem_config(RUNS / prob.rundir)
     res = {}
     for label, d in dirs.items():
         t, f = V.blob_series(Path(d) / "output", ics, gamma)

@@ -266,14 +266,30 @@ def square_report(rundir, png="square.png", P0=2.5):
     square_plot(res, Path(rundir) / png, P0)
 
 
-def kh_growth_report(rundir, png="kh_growth.png"):
+def problem_config(rundir):
+    """The [ics] of a run directory's config.toml, validated with its problem's schema (defaults
+    filled in), and its gamma."""
     import tomllib
-    from .exact import kh_linear
+    from galsph.config import parse_section
+    from galsph.ics import PROBLEMS
     with open(Path(rundir) / "config.toml", "rb") as f:
-        ics = tomllib.load(f)["ics"]
+        cfg = tomllib.load(f)
+    ics = parse_section(cfg["ics"], PROBLEMS[cfg["ics"]["problem"]][0], "config.toml", "ics")
+    return ics, cfg.get("hydro", {}).get("gamma", 5.0 / 3.0)
+
+
+def kh_theory(rundir):
+    """(ics, U0, sigma): the KH growth-rate set-up of a run directory and its linear-theory rate."""
+    from .exact import kh_linear
+    ics, gamma = problem_config(rundir)
     U0 = 0.5 * abs(ics["v_in"] - ics["v_out"])
-    sigma_lin = kh_linear.shear_layer_growth_rate(2 * np.pi * ics["mode"], ics["width"], U0,
-                                                  ics["rho_in"], ics["P"], 5.0 / 3.0)
+    sigma = kh_linear.shear_layer_growth_rate(2 * np.pi * ics["mode"], ics["width"], U0,
+                                              ics["rho_in"], ics["P"], gamma)
+    return ics, U0, sigma
+
+
+def kh_growth_report(rundir, png="kh_growth.png"):
+    ics, U0, sigma_lin = kh_theory(rundir)
     series = {}
     for label, d in _outputs(rundir).items():
         series[label] = kh_growth_series(d, ics["mode"], U0)
@@ -491,13 +507,7 @@ def blob_plot(results, path):
 
 
 def blob_report(rundir, png="blob.png"):
-    import tomllib
-    with open(Path(rundir) / "config.toml", "rb") as f:
-        cfg = tomllib.load(f)
-    gamma = cfg["hydro"].get("gamma", 5.0 / 3.0)
-    from galsph.config import parse_section
-    from galsph.ics.clouds import BLOB_SCHEMA
-    ics = parse_section(cfg["ics"], BLOB_SCHEMA, "config.toml", "ics")
+    ics, gamma = problem_config(rundir)
     results = {}
     for label, d in _outputs(rundir).items():
         t, f = blob_series(d, ics, gamma)

@@ -82,13 +82,6 @@ class Driving:
             self.m += 1
             self.amp = self._kick(self.amp, self.m)
 
-    def field(self, pos, idx=None):
-        idx = np.arange(len(pos)) if idx is None else np.asarray(idx, dtype=np.int64)
-        acc = np.zeros((len(pos), 3))
-        _field(pos, idx, self.kvec, np.ascontiguousarray(self.amp.real),
-               np.ascontiguousarray(self.amp.imag), self.L, acc)
-        return acc
-
     # -- SourceTerm ------------------------------------------------------------------------------
     def timestep(self, parts, state):
         return None
