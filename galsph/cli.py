@@ -110,17 +110,17 @@ def _run(args):
 
 
 def _validate(args):
-    from .validate import Interrupted, table, validate
+    from .io.atomic import atomic_text
+    from .validate import Interrupted, collected_table, table, validate
     try:
         rows = validate(args.names, level=args.level, out=args.out, rerun=args.rerun,
                         echo=lambda m: sys.stderr.write(m + "\n"))
     except Interrupted as exc:
         sys.stderr.write(f"galsph: {exc}\n")
         return 3
-    text = table(rows)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / f"table_{args.level}.md").write_text(text + "\n")
-    print(text)
+    print(table(rows))
+    atomic_text(args.out / f"table_{args.level}.md", collected_table(args.out, args.level) + "\n")
+    sys.stderr.write(f"galsph: every problem validated so far: {args.out}/table_{args.level}.md\n")
     return 0 if all(r.ok is not False for r in rows) else 1
 
 

@@ -10,6 +10,7 @@ the resolution of the table in README.
 """
 from __future__ import annotations
 
+import json
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +19,7 @@ from typing import Callable
 import numpy as np
 
 from . import validation as V
+from .io.atomic import atomic_text
 from .io.snapshot import read_snapshot
 
 RUNS = Path(__file__).resolve().parents[1] / "runs"
@@ -393,8 +395,23 @@ def validate(names=None, level="default", out="validation", rerun=False, echo=pr
             echo(f"galsph validate: {name}: {label}")
             dirs[label] = run_variant(RUNS / prob.rundir, dest,
                                       dict(sets) | prob.levels.get(level, {}), rerun)
-        rows += prob.report(prob, dirs, out, level)
+        got = prob.report(prob, dirs, out, level)
+        atomic_text(out / name / f"rows_{level}.json",
+                    json.dumps([[r.cells(), None if r.ok is None else bool(r.ok)]
+                                for r in got], indent=1))
+        rows += got
     return rows
+
+
+def collected_table(out, level) -> str:
+    """The table of every problem validated so far at `level` under `out` (each `galsph
+    validate NAME` leaves its rows in out/NAME/rows_LEVEL.json), in the registry's order."""
+    lines = []
+    for name in PROBLEMS:
+        f = Path(out) / name / f"rows_{level}.json"
+        if f.exists():
+            lines += [Row(*cells[:5], ok) for cells, ok in json.loads(f.read_text())]
+    return table(lines)
 
 
 def table(rows) -> str:

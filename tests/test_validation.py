@@ -99,3 +99,17 @@ def test_keplerian_ring_keeps_circular_orbits_with_the_switch(rows):
 def test_validate_cli_rejects_unknown_problem(capsys):
     assert cli.main(["validate", "nonsense", "--level", "smoke"]) == 2
     assert "unknown validation problem 'nonsense'" in capsys.readouterr().err
+
+
+def test_validate_cli_reuses_complete_runs_and_collects_every_problem(rows, capsys):
+    """A second `galsph validate NAME` reuses the finished variants (no rerun) and the table file
+    keeps the rows of every problem validated before, in the registry's order."""
+    out = rows[-1]
+    before = (out / "square" / "P-SPH" / "output" / "snapshot_000.hdf5").stat().st_mtime_ns
+    assert cli.main(["validate", "square", "--level", "smoke", "--out", str(out)]) == 0
+    assert (out / "square" / "P-SPH" / "output" / "snapshot_000.hdf5").stat().st_mtime_ns == before
+    printed = capsys.readouterr().out
+    assert "| square |" in printed and "| gresho |" not in printed
+    lines = (out / "table_smoke.md").read_text().splitlines()
+    problems = [ln.split("|")[1].strip() for ln in lines[2:]]
+    assert list(dict.fromkeys(problems)) == list(PROBLEMS)
