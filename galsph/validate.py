@@ -55,31 +55,38 @@ def _last(rundir):
 
 
 # -- reports ------------------------------------------------------------------------------------
+def _near(rundir, t):
+    """The snapshot of a run whose time is nearest to t."""
+    return min(V.snapshots(Path(rundir) / "output"), key=lambda x: abs(x[0] - t))[1]
+
+
 def report_square(prob, dirs, out, level):
     P0 = 2.5
-    res, rows = {}, []
-    for label in dirs:
-        res[label] = read_snapshot(_last(dirs[label]))
-    m = {k: V.square_metrics(p, h, P0) for k, (p, h) in res.items()}
-    t = res["P-SPH"][1]["Time"]
-    V.square_plot(res, out / "square.png", P0)
-    ratio = m["density SPH"]["edge_dP"] / m["P-SPH"]["edge_dP"]
-    rows.append(Row("square", f"mean edge abs(P-P0)/P0, t = {t:g}", f"{m['P-SPH']['edge_dP']:.3g}",
-                    f"{m['density SPH']['edge_dP']:.3g}",
-                    f"P-SPH >= 5x smaller (ratio {ratio:.1f})", ratio >= 5.0,
-                    {"ratio": ratio, **{k: v["edge_dP"] for k, v in m.items()}}))
-    rows.append(Row("square", f"max abs(P-P0)/P0, t = {t:g}", f"{m['P-SPH']['max_dP']:.3g}",
-                    f"{m['density SPH']['max_dP']:.3g}", "0 (hydrostatic)"))
-    rows.append(Row("square", f"rms velocity, t = {t:g}", f"{m['P-SPH']['v_rms']:.3g}",
-                    f"{m['density SPH']['v_rms']:.3g}", "0"))
-    if "P-SPH + conductivity" in m:
-        a, b = m["P-SPH + conductivity"], m["density SPH + conductivity"]
-        rows.append(Row("square", f"with conductivity alpha_C = {COND['hydro.conductivity']}: "
-                        f"mean edge; max abs(P-P0)/P0, t = {t:g}",
-                        f"{a['edge_dP']:.3g}; {a['max_dP']:.3g}",
-                        f"{b['edge_dP']:.3g}; {b['max_dP']:.3g}",
-                        "smaller than without", None,
-                        {"psph": a["edge_dP"], "density": b["edge_dP"]}))
+    t_end = read_snapshot(_last(dirs["P-SPH"]))[1]["Time"]
+    times = sorted({min(1.0, t_end), t_end})            # the issue's t = 1 and 10 (smoke: one)
+    snaps = {(k, t): read_snapshot(_near(d, t)) for k, d in dirs.items() for t in times}
+    m = {key: V.square_metrics(p, h, P0) for key, (p, h) in snaps.items()}
+    V.square_plot({f"{k}, t = {t:g}": v for (k, t), v in snaps.items()
+                   if t == times[-1] or "conductivity" not in k}, out / "square.png", P0)
+    rows = []
+    for t in times:
+        a, b = m["P-SPH", t], m["density SPH", t]
+        ratio = b["edge_dP"] / a["edge_dP"]
+        rows.append(Row("square", f"mean edge abs(P-P0)/P0, t = {t:g}", f"{a['edge_dP']:.3g}",
+                        f"{b['edge_dP']:.3g}", f"P-SPH >= 5x smaller (ratio {ratio:.1f})",
+                        bool(ratio >= 5.0) if t == times[0] else None,
+                        {"ratio": ratio, "P-SPH": a["edge_dP"], "density SPH": b["edge_dP"]}))
+        rows.append(Row("square", f"max abs(P-P0)/P0; rms v, t = {t:g}",
+                        f"{a['max_dP']:.3g}; {a['v_rms']:.3g}",
+                        f"{b['max_dP']:.3g}; {b['v_rms']:.3g}", "0; 0 (hydrostatic)"))
+        if ("P-SPH + conductivity", t) in m:
+            a, b = m["P-SPH + conductivity", t], m["density SPH + conductivity", t]
+            rows.append(Row("square", f"with conductivity alpha_C = {COND['hydro.conductivity']}"
+                            f": mean edge; max abs(P-P0)/P0, t = {t:g}",
+                            f"{a['edge_dP']:.3g}; {a['max_dP']:.3g}",
+                            f"{b['edge_dP']:.3g}; {b['max_dP']:.3g}",
+                            "smaller than without", None,
+                            {"psph": a["edge_dP"], "density": b["edge_dP"]}))
     return rows
 
 
@@ -278,7 +285,8 @@ def report_keplerian(prob, dirs, out, level):
     return rows
 
 
-GALILEAN = {"ics.resolution": 32, "output.interval": 0.1, "output.times": []}
+GALILEAN = {"ics.resolution": 32, "simulation.t_end": 1.0, "output.interval": 0.1,
+            "output.times": []}
 PROBLEMS = {
     "square": Problem("square", {"P-SPH": {}, "density SPH": DENSITY,
                                  "P-SPH + conductivity": COND,
@@ -350,18 +358,25 @@ class Interrupted(RuntimeError):
 
 def run_variant(src: Path, dest: Path, overrides: dict, rerun=False) -> Path:
     """Run runs/<src>/config.toml with overrides in `dest`: skipped when already complete,
-    continued from its checkpoint when it was stopped (same config and overrides), else started
-    afresh."""
+    continued from its checkpoint when it was stopped or when the config changed only where a
+    restart may change it (a later t_end, other output times), else started afresh."""
+    from .config import ICS_SECTION, physics_changes, plain
     from .io import checkpoint as ckpt
-    from .run import Run
+    from .run import Run, configure
     sets = dict(overrides) | {"output.progress": False}
-    same = (dest / "overrides.txt").exists() and \
-        (dest / "overrides.txt").read_text() == repr(sorted(overrides.items())) and \
-        (dest / "config.toml").read_text() == (src / "config.toml").read_text()
-    found = ckpt.checkpoints(dest / "output" / "restart") if same and not rerun else []
+    tag = repr(sorted(overrides.items()))
+    found = []
+    if not rerun and (dest / "overrides.txt").exists() and \
+            (dest / "overrides.txt").read_text() == tag:
+        found = ckpt.checkpoints(dest / "output" / "restart")
     if found:
         meta = ckpt.read_meta(found[0])
-        if meta["integrator"]["t"] >= meta["config"]["simulation"]["t_end"]:
+        old, new = meta["config"], plain(configure(src, sets).config.as_dict())
+        if old.get(ICS_SECTION) != new.get(ICS_SECTION) or physics_changes(old, new):
+            found = []
+    if found:
+        shutil.copy(src / "config.toml", dest / "config.toml")
+        if meta["integrator"]["t"] >= new["simulation"]["t_end"]:
             return dest
         out = Run(dest, sets, restart=True).execute()
     else:
@@ -369,7 +384,7 @@ def run_variant(src: Path, dest: Path, overrides: dict, rerun=False) -> Path:
             shutil.rmtree(dest)
         dest.mkdir(parents=True)
         shutil.copy(src / "config.toml", dest / "config.toml")
-        (dest / "overrides.txt").write_text(repr(sorted(overrides.items())))
+        (dest / "overrides.txt").write_text(tag)
         out = Run(dest, sets).execute()
     if out.stopped:
         raise Interrupted(f"{dest}: stopped ({out.stopped}); run galsph validate again to "

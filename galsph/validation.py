@@ -71,7 +71,8 @@ def square_plot(results, path, P0):
         x, y = np.mod(p.pos[:, 0], box[0]), np.mod(p.pos[:, 1], box[1])
         s = 40000.0 / p.n
         im = ax[row, 0].scatter(x, y, c=p.rho, s=s, cmap="viridis", vmin=1, vmax=4, lw=0)
-        ax[row, 0].set_title(f"{label}\ndensity, t = {hdr['Time']:g}", fontsize=9)
+        ax[row, 0].set_title(f"{label}\ndensity" if "t =" in label
+                            else f"{label}\ndensity, t = {hdr['Time']:g}", fontsize=9)
         fig.colorbar(im, ax=ax[row, 0])
         im = ax[row, 1].scatter(x, y, c=p.P_bar / P0 - 1, s=s, cmap="RdBu_r", vmin=-0.3,
                                 vmax=0.3, lw=0)

@@ -1,5 +1,7 @@
 """Smoke test of the validation suite (`galsph validate --level smoke`): every problem at a tiny
 resolution, with loose tolerances that a wrong scheme still fails."""
+import re
+
 import numpy as np
 import pytest
 
@@ -35,7 +37,7 @@ def test_square_psph_pressure_blip_much_smaller_than_density_sph(rows):
 
 def test_conductivity_reduces_the_density_sph_blip(rows):
     without = _rows(rows, "square")[0].data
-    with_c = _rows(rows, "square")[3].data
+    with_c = [r for r in _rows(rows, "square") if "conductivity" in r.metric][0].data
     assert with_c["density"] < 0.5 * without["density SPH"], (with_c, without)
     assert with_c["psph"] < without["P-SPH"] * 1.2
 
@@ -113,3 +115,33 @@ def test_validate_cli_reuses_complete_runs_and_collects_every_problem(rows, caps
     lines = (out / "table_smoke.md").read_text().splitlines()
     problems = [ln.split("|")[1].strip() for ln in lines[2:]]
     assert list(dict.fromkeys(problems)) == list(PROBLEMS)
+
+
+def test_run_variant_extends_a_finished_run_and_restarts_on_a_physics_change(tmp_path):
+    """A later t_end continues the finished variant from its end checkpoint (its first snapshot
+    untouched, the result equal to a run made in one go); a changed physics setting or IC starts
+    it afresh."""
+    from galsph.io.snapshot import read_snapshot
+    from galsph.validate import RUNS, run_variant
+    src = tmp_path / "src"
+    src.mkdir()
+    text = (RUNS / "square" / "config.toml").read_text()
+    sets = {"ics.resolution": 12, "output.times": [], "output.interval": 0.02}
+    (src / "config.toml").write_text(re.sub(r"t_end = \S+", "t_end = 0.04", text))
+    dest = run_variant(src, tmp_path / "v", sets)
+    first = dest / "output" / "snapshot_000.hdf5"
+    stamp = first.stat().st_mtime_ns
+    (src / "config.toml").write_text(re.sub(r"t_end = \S+", "t_end = 0.08", text))
+    run_variant(src, dest, sets)
+    assert first.stat().st_mtime_ns == stamp
+    snaps = sorted((dest / "output").glob("snapshot_*.hdf5"))
+    p, h = read_snapshot(snaps[-1])
+    assert h["Time"] == pytest.approx(0.08) and len(snaps) == 5
+    whole = run_variant(src, tmp_path / "whole", sets)
+    q, _ = read_snapshot(sorted((whole / "output").glob("snapshot_*.hdf5"))[-1])
+    np.testing.assert_array_equal(p.pos, q.pos)
+    run_variant(src, dest, sets | {"hydro.n_ngb": 24})
+    assert first.stat().st_mtime_ns != stamp
+    stamp = first.stat().st_mtime_ns
+    run_variant(src, dest, sets | {"hydro.n_ngb": 24, "ics.rho_in": 2.0})
+    assert first.stat().st_mtime_ns != stamp
