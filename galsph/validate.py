@@ -194,12 +194,21 @@ def report_kh_rollup(prob, dirs, out, level):
     mid = len(tp) // 2
     ratio = ap[-1] / ad[-1]
     crit = name == "kh_contrast10"
-    return [Row(name, f"seeded-mode amplitude at t = {tp[mid]:g} and {tp[-1]:g}",
+    rows = [Row(name, f"seeded-mode amplitude at t = {tp[mid]:g} and {tp[-1]:g}",
                 f"{ap[mid]:.3g}, {ap[-1]:.3g}", f"{ad[mid]:.3g}, {ad[-1]:.3g}",
-                "P-SPH >= 2x density SPH at 2 t_KH" if crit else
-                "McNally+2012 Fig. 4 (grid reference, not stored here)",
+                "P-SPH >= 2x density SPH at 2 t_KH" if crit else "",
                 bool(ratio >= 2.0) if crit and level != "smoke" else None,
                 {"psph": ap, "density": ad, "t": tp, "ratio": ratio})]
+    if name == "kh_mcnally":
+        _, U0, sigma = V.kh_theory(RUNS / prob.rundir)
+        fits = {k: V.fit_amplitude_growth(r[1], r[2], U0) for k, r in res.items()}
+        cell = {k: f"{f[0]:.3g} ({100 * (f[0] / sigma - 1):+.0f} %), t = {f[1]:.2f}-{f[2]:.2f}"
+                if f[0] > 0 else "no linear phase in the snapshots" for k, f in fits.items()}
+        rows.append(Row(name, "growth rate of the amplitude while 2 A_min < A < U0/5",
+                        cell["P-SPH"], cell["density SPH"],
+                        f"{sigma:.3f} (linear theory of the smooth profile)", None,
+                        {k: f[0] for k, f in fits.items()} | {"sigma": sigma}))
+    return rows
 
 
 def report_blob(prob, dirs, out, level):
@@ -309,8 +318,8 @@ PROBLEMS = {
                          {"smoke": {"ics.resolution": 32, "simulation.t_end": 1.0,
                                     "output.interval": 0.1, "ics.amplitude": 0.01}}),
     "kh_mcnally": Problem("kh_mcnally", {"P-SPH": {}, "density SPH": DENSITY}, report_kh_rollup,
-                          {"smoke": {"ics.resolution": 24, "simulation.t_end": 0.6,
-                                     "output.interval": 0.2}}),
+                          {"smoke": {"ics.resolution": 24, "simulation.t_end": 1.2,
+                                     "output.interval": 0.1}}),
     "kh_contrast10": Problem("kh_contrast10", {"P-SPH": {}, "density SPH": DENSITY},
                              report_kh_rollup,
                              {"smoke": {"ics.resolution": 16, "simulation.t_end": 0.5,

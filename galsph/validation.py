@@ -175,6 +175,13 @@ def fit_growth(t, e, lo=3.0, hi=1e-2, e_ref=None):
     return 0.5 * slope, float(t[sel[0]]), float(t[sel[-1]])
 
 
+def fit_amplitude_growth(t, amp, U0):
+    """(sigma, t0, t1): fit_growth on A^2 from when the seeded-mode amplitude A first exceeds
+    twice its minimum until it reaches U0 / 5 (McNally's seed is not the eigenmode: the first
+    phase is its rearrangement)."""
+    return fit_growth(np.asarray(t), np.asarray(amp) ** 2, lo=4.0, hi=0.04, e_ref=U0 ** 2)
+
+
 def kh_growth_series(outdir, mode, U0):
     """(t, E_y, E_mode, sigma, t0, t1): the seeded mode's growth rate fitted while its
     amplitude is below U0/10 (E_mode < 1e-2 of 1/2 M U0^2 with unit total mass)."""
@@ -280,12 +287,25 @@ def problem_config(rundir):
 
 
 def kh_theory(rundir):
-    """(ics, U0, sigma): the KH growth-rate set-up of a run directory and its linear-theory rate."""
+    """(ics, U0, sigma): a Kelvin-Helmholtz run directory's set-up and the linear growth rate of
+    its seeded mode -- ramp: the two-layer shooting solver; mcnally: the grid eigen-solver on
+    the smooth rho(y), v_x(y) of the ICs; sharp: the compressible vortex sheet (Miles 1958)."""
+    from galsph.ics.flows import kh_profiles
     from .exact import kh_linear
     ics, gamma = problem_config(rundir)
     U0 = 0.5 * abs(ics["v_in"] - ics["v_out"])
-    sigma = kh_linear.shear_layer_growth_rate(2 * np.pi * ics["mode"], ics["width"], U0,
-                                              ics["rho_in"], ics["P"], gamma)
+    k = 2 * np.pi * ics["mode"]
+    if ics["profile"] == "ramp":
+        sigma = kh_linear.shear_layer_growth_rate(k, ics["width"], U0, ics["rho_in"], ics["P"],
+                                                  gamma)
+    elif ics["profile"] == "mcnally":
+        sigma = kh_linear.profile_growth_rate(k, lambda y: kh_profiles(y, ics)[0],
+                                              lambda y: kh_profiles(y, ics)[1], ics["P"],
+                                              gamma)[0]
+    else:
+        c_in, c_out = (np.sqrt(gamma * ics["P"] / ics[r]) for r in ("rho_in", "rho_out"))
+        sigma = kh_linear.vortex_sheet_omega(k, ics["rho_in"], ics["v_in"], c_in,
+                                             ics["rho_out"], ics["v_out"], c_out).imag
     return ics, U0, sigma
 
 

@@ -114,7 +114,7 @@ def kh_profiles(y, params):
     band = np.abs(y - 0.5) < 0.25
     if params["profile"] == "mcnally":
         # McNally et al. 2012 eq. 1-4: exponential approach to the interfaces at 1/4 and 3/4
-        dist = 0.25 - np.abs(np.abs(y - 0.5) - 0.25)       # distance to the nearest interface
+        dist = np.abs(np.abs(y - 0.5) - 0.25)              # distance to the nearest interface
         e = 0.5 * np.exp(-dist / w)
         rho = np.where(band, r_in - (r_in - r_out) * e, r_out + (r_in - r_out) * e)
         vx = np.where(band, v_in - (v_in - v_out) * e, v_out + (v_in - v_out) * e)

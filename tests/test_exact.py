@@ -320,3 +320,48 @@ def test_kh_swift_setup_numbers():
     assert kh.shear_layer_growth_rate(KH_K, KH_D, KH_U0) == pytest.approx(2.93335, rel=1e-5)  # odd mode
     assert kh.shear_layer_growth_rate(KH_K, KH_D, KH_U0, parity="even") == pytest.approx(2.89260, rel=1e-5)
     assert kh.vortex_sheet_growth_rate(KH_K, KH_U0, KH_C) == pytest.approx(5.93602, rel=1e-5)
+
+
+def test_general_vortex_sheet_reduces_to_the_equal_density_closed_form():
+    c = 2.0 * KH_U0
+    om = kh.vortex_sheet_omega(KH_K, 1.0, KH_U0, c, 1.0, -KH_U0, c)
+    assert om.imag == pytest.approx(kh.vortex_sheet_growth_rate(KH_K, KH_U0, c), rel=1e-10)
+    assert abs(om.real) < 1e-10 * om.imag            # equal densities: the mode does not move
+    # incompressible limit with a density contrast: k dU sqrt(rho1 rho2) / (rho1 + rho2),
+    # travelling at the density-weighted mean velocity
+    om = kh.vortex_sheet_omega(KH_K, 2.0, KH_U0, 1e5, 1.0, -KH_U0, 1e5)
+    assert om.imag == pytest.approx(KH_K * 2 * KH_U0 * np.sqrt(2.0) / 3.0, rel=1e-6)
+    assert om.real == pytest.approx(KH_K * KH_U0 / 3.0, rel=1e-6)
+
+
+def test_density_stratified_layer_tends_to_the_compressible_vortex_sheet():
+    """The grid solver with rho(y) (McNally's profile, density 2 in the band, P = 2.5) for a
+    thinning layer L against Miles' sheet with the same densities and sound speeds: the rate
+    rises towards it linearly in k L; extrapolated to L = 0 it is the sheet's (the 1/rho(y) of
+    both momentum equations matter: without them the rate would tend to the equal-density 6.0)."""
+    from galsph.ics.flows import kh_profiles
+    k, P, gamma = 4 * np.pi, 2.5, 5.0 / 3.0
+    sheet = kh.vortex_sheet_omega(k, 2.0, 0.5, np.sqrt(gamma * P / 2), 1.0, -0.5,
+                                  np.sqrt(gamma * P))
+    rates = []
+    for L in (0.025, 0.0025, 0.00125):
+        params = dict(rho_in=2.0, rho_out=1.0, v_in=0.5, v_out=-0.5, width=L, profile="mcnally")
+        rates.append(kh.profile_growth_rate(k, lambda y: kh_profiles(y, params)[0],
+                                            lambda y: kh_profiles(y, params)[1], P, gamma)[0])
+    assert rates[0] < rates[1] < rates[2] < sheet.imag        # smoothing slows the growth
+    assert rates[0] == pytest.approx(2.807, abs=0.01)          # McNally's L = 0.025 (README)
+    assert 2 * rates[2] - rates[1] == pytest.approx(sheet.imag, rel=5e-3)
+
+
+def test_tanh_shear_layer_growth_rate_is_michalkes():
+    """Incompressible tanh layer U = U0 tanh(y / L): fastest growth 0.1897 U0 / L at k L = 0.4446
+    (Michalke 1964), from the grid solver on a periodic pair of layers 1/2 apart (coupling
+    exp(-k/2) ~ 1e-4)."""
+    L, U0 = 0.025, 0.5
+
+    def U(y):
+        return U0 * (np.tanh((y - 0.25) / L) - np.tanh((y - 0.75) / L) - 1.0)
+
+    sigma, err = kh.profile_growth_rate(0.4446 / L, lambda y: np.ones_like(y), U, 1e8, 5.0 / 3.0,
+                                        n=1600)
+    assert sigma == pytest.approx(0.1897 * U0 / L, rel=1e-3)

@@ -77,6 +77,45 @@ def vortex_sheet_growth_rate(k, U0, c):
     return k * c * np.sqrt(max(np.sqrt(1.0 + 4.0 * M2) - 1.0 - M2, 0.0))
 
 
+def vortex_sheet_omega(k, rho1, U1, c1, rho2, U2, c2):
+    """omega of the growing mode of a compressible vortex sheet between two uniform streams
+    (Miles 1958; pressure balance and interface displacement continuity):
+
+        rho1 (omega - k U1)^2 / kappa1 + rho2 (omega - k U2)^2 / kappa2 = 0,
+        kappa_i^2 = k^2 - (omega - k U_i)^2 / c_i^2,   Re kappa_i > 0,
+
+    by Newton iteration from the incompressible root omega = k (rho1 U1 + rho2 U2) / (rho1 +
+    rho2) + i k |U1 - U2| sqrt(rho1 rho2) / (rho1 + rho2).  (Equal rho and c: the closed form of
+    vortex_sheet_growth_rate.)"""
+    from scipy.optimize import newton
+
+    def f(om):
+        w1, w2 = om - k * U1, om - k * U2
+        return (rho1 * w1 ** 2 / np.sqrt(k * k - w1 ** 2 / c1 ** 2 + 0j)
+                + rho2 * w2 ** 2 / np.sqrt(k * k - w2 ** 2 / c2 ** 2 + 0j))
+
+    om0 = k * (rho1 * U1 + rho2 * U2) / (rho1 + rho2) \
+        + 1j * k * abs(U1 - U2) * np.sqrt(rho1 * rho2) / (rho1 + rho2)
+    return complex(newton(f, om0, tol=1e-13 * abs(om0), maxiter=200))
+
+
+def profile_growth_rate(k, rho_of_y, U_of_y, P0, gamma, n=3200, box=1.0):
+    """Growth rate of the fastest mode of a smooth periodic profile rho(y), U(y) at uniform
+    pressure P0 (growth_rate with rho): a dense solve on 200 nodes finds the mode, shift-invert
+    on n and 2n uniform nodes refines it, and the two are extrapolated to the continuum
+    (first-order convergence: sigma = 2 sigma_2n - sigma_n).  Returns (sigma, |sigma_2n -
+    sigma_n|) -- the rate and an error estimate."""
+    c = np.sqrt(gamma * P0)
+    guess = None
+    out = []
+    for m in (200, n, 2 * n):
+        y = np.arange(m) * (box / m)
+        guess = growth_rate(k, y, U_of_y(y), c, period=box, guess=guess, return_omega=True,
+                            rho=rho_of_y(y))
+        out.append(guess.imag)
+    return 2.0 * out[2] - out[1], abs(out[2] - out[1])
+
+
 def shear_layer_profile(y, d, U0, box=1.0):
     """U(y) of the periodic two-layer set-up: linear ramps of half-width d at box/4 (rising) and 3 box/4."""
     s = np.mod(np.asarray(y, dtype=float), box)
@@ -164,13 +203,19 @@ def shear_layer_growth_rate(k, d, U0, rho0=1.0, P0=2.5, gamma=5.0 / 3.0, two_lay
     return float(k * best)
 
 
-def growth_rate(k, y, U, c, period=1.0, guess=None, return_omega=False):
+def growth_rate(k, y, U, c, period=1.0, guess=None, return_omega=False, rho=None):
     """max Im omega of the staggered-grid discretisation of the linearised Euler system (module docstring).
 
     y: increasing periodic nodes in [y0, y0 + period), U: U(y) at the nodes (put kinks on nodes;
-    U' is taken constant per cell).  Uniform rho0 drops out (p / rho0 is the variable).  With a
-    complex ``guess`` for omega, the eigenvalue nearest to it (sparse shift-invert Arnoldi) instead
-    of a dense solve for all 3 len(y) eigenvalues.
+    U' is taken constant per cell).  Uniform rho0 drops out (p / rho0 is the variable).  With
+    ``rho`` (the density at the nodes) the pressure is uniform, P0, and ``c`` is sqrt(gamma P0),
+    the same rho c^2 everywhere: the momentum equations then carry 1 / rho(y),
+
+        omega u = k U u - i U' v + k p / rho,   omega v = k U v - i p' / rho,
+        omega p = k U p + gamma P0 (k u - i v')   (dP0/dy = 0, so no v dP0/dy term).
+
+    With a complex ``guess`` for omega, the eigenvalue nearest to it (sparse shift-invert Arnoldi)
+    instead of a dense solve for all 3 len(y) eigenvalues.
     """
     y = np.asarray(y, dtype=float)
     U = np.asarray(U, dtype=float)
@@ -180,12 +225,14 @@ def growth_rate(k, y, U, c, period=1.0, guess=None, return_omega=False):
     h = np.diff(np.append(y, y[0] + period))  # cell j = [y_j, y_j+1]
     hn = 0.5 * (h + h[jm])  # dual cell around node j
     Uc, dUc = 0.5 * (U + U[jp]), (U[jp] - U) / h
+    rho_n = np.ones(n) if rho is None else np.asarray(rho, dtype=float)
+    rho_c = 0.5 * (rho_n + rho_n[jp])
     # real form: with v = i w the system is omega q = A q with real A (omega in conjugate pairs);
     # unknowns u_j, p_j at cell centres, w_j at nodes, stored as q = (u, w, p)
     iu, iw, ip = j, n + j, 2 * n + j
     rows, cols, vals = zip(
-        (iu, iu, k * Uc), (iu, iw, 0.5 * dUc), (iu, n + jp, 0.5 * dUc), (iu, ip, np.full(n, k)),  # u
-        (iw, iw, k * U), (iw, ip, -1.0 / hn), (iw, 2 * n + jm, 1.0 / hn),  # omega w = k U w - p'
+        (iu, iu, k * Uc), (iu, iw, 0.5 * dUc), (iu, n + jp, 0.5 * dUc), (iu, ip, k / rho_c),  # u
+        (iw, iw, k * U), (iw, ip, -1.0 / (hn * rho_n)), (iw, 2 * n + jm, 1.0 / (hn * rho_n)),  # w
         (ip, ip, k * Uc), (ip, iu, np.full(n, c * c * k)), (ip, n + jp, c * c / h), (ip, iw, -c * c / h),  # p
     )
     A = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(3 * n, 3 * n))
