@@ -470,11 +470,16 @@ def kh_rollup_plot(results, times, path):
 
 def kh_rollup_report(rundir, png="kh_rollup.png", mode=2):
     results = {}
+    ics, U0, sigma = kh_theory(rundir)
     for label, d in _outputs(rundir).items():
         t, amp = mode_series(d, mode)
         results[label] = (d, t, amp)
         print(f"{label}: mode amplitude " + ", ".join(f"{a:.3g} (t = {x:g})" for x, a in
                                                       zip(t[::4], amp[::4])))
+        if ics["profile"] == "mcnally":
+            fit, t0, t1 = fit_amplitude_growth(t, amp, U0)
+            print(f"{label}: growth rate {fit:.3f} (fit t = {t0:.2f}-{t1:.2f}), linear theory "
+                  f"{sigma:.3f}")
     t_end = min(r[1][-1] for r in results.values())
     kh_rollup_plot(results, [t_end / 3, 2 * t_end / 3, t_end], Path(rundir) / png)
 
