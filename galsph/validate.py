@@ -222,7 +222,7 @@ def report_blob(prob, dirs, out, level):
     def at(t, f, x):
         return float(np.interp(x, t, f))
     tp = res["P-SPH"][0]
-    marks = [x for x in (2.0, 4.0, 8.0) if x <= tp[-1] + 1e-9] or [float(tp[-1])]
+    marks = [x for x in (1.0, 2.0, 4.0) if x <= tp[-1] + 1e-9] or [float(tp[-1])]
     rows = []
     for suffix in ("", " + conductivity"):
         if "P-SPH" + suffix not in res:
@@ -230,7 +230,7 @@ def report_blob(prob, dirs, out, level):
         (tp, fp, _, _), (td, fd, _, _) = res["P-SPH" + suffix], res["density SPH" + suffix]
         rows.append(Row("blob", "surviving cloud mass fraction" + (
                         f" (alpha_C = {COND['hydro.conductivity']})" if suffix else "") +
-                        " at t/t_cc = " + ", ".join(f"{x:g}" for x in marks),
+                        " at t/tau_KH = " + ", ".join(f"{x:.3g}" for x in marks),
                         ", ".join(f"{at(tp, fp, x):.2f}" for x in marks),
                         ", ".join(f"{at(td, fd, x):.2f}" for x in marks),
                         "grid codes and P-SPH disrupt the cloud, density SPH keeps it (Agertz+07)",
@@ -327,8 +327,8 @@ PROBLEMS = {
     "blob": Problem("blob", {"P-SPH": {}, "density SPH": DENSITY,
                              "P-SPH + conductivity": COND,
                              "density SPH + conductivity": DENSITY | COND}, report_blob,
-                    {"smoke": {"ics.resolution": 12, "simulation.t_end": 0.31622776601683794,
-                               "output.interval": 0.15811388300841897}}),
+                    {"smoke": {"ics.resolution": 12, "simulation.t_end": 0.5059644256269407,
+                               "output.interval": 0.25298221281347033}}),
     "turbulence": Problem("turbulence", {"P-SPH": {}, "density SPH": DENSITY},
                           report_turbulence,
                           {"smoke": {"ics.resolution": 8, "simulation.t_end": 1.0,

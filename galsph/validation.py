@@ -493,22 +493,29 @@ def cloud_mass(parts, gamma, rho_cloud, u_ambient):
     return float(parts.mass[sel].sum())
 
 
+def blob_tau_kh(ics):
+    """Agertz et al. 2007's Kelvin-Helmholtz time of the cloud, tau_KH = 1.6 tau_cr with the
+    crushing time tau_cr = 2 R sqrt(chi) / v_wind."""
+    return 1.6 * 2.0 * ics["radius"] * np.sqrt(ics["chi"]) / ics["v_wind"]
+
+
 def blob_series(outdir, ics, gamma):
-    """t / t_cc and the cloud mass (cloud_mass) of every snapshot over that of the first one;
-    t_cc = sqrt(chi) R / v_wind."""
+    """t / tau_KH (blob_tau_kh) and the cloud mass (cloud_mass) of every snapshot over that of
+    the first one."""
     from galsph.ics.clouds import blob_state
     _, u_a, _ = blob_state(ics, gamma)
-    t_cc = np.sqrt(ics["chi"]) * ics["radius"] / ics["v_wind"]
+    tau = blob_tau_kh(ics)
     t, m = [], []
     for time, path in snapshots(outdir):
         p, _ = read_snapshot(path)
-        t.append(time / t_cc)
+        t.append(time / tau)
         m.append(cloud_mass(p, gamma, ics["chi"] * ics["rho"], u_a))
     return np.array(t), np.array(m) / m[0]
 
 
 def blob_plot(results, path):
-    """results: {label: (t/t_cc, fraction, last parts, header)} -> surviving fraction and slices."""
+    """results: {label: (t/tau_KH, fraction, last parts, header)} -> surviving fraction and
+    slices."""
     plt = _pyplot()
     n = len(results)
     fig, ax = plt.subplots(1, n + 1, figsize=(5.2 * (n + 1), 3.6),
@@ -525,7 +532,7 @@ def blob_plot(results, path):
         ax[i].set_ylim(0, box[1])
         ax[i].set_title(f"{label}: log rho, slice |z - L/2| < 0.03 L, t = {h['Time']:.3g}",
                         fontsize=8)
-    ax[-1].set_xlabel("t / t_cc")
+    ax[-1].set_xlabel("t / tau_KH")
     ax[-1].set_ylabel("surviving cloud mass fraction")
     ax[-1].set_ylim(0, 1.1)
     ax[-1].legend(fontsize=8)
@@ -539,7 +546,7 @@ def blob_report(rundir, png="blob.png"):
         t, f = blob_series(d, ics, gamma)
         p, h = read_snapshot(snapshots(d)[-1][1])
         results[label] = (t, f, p, h)
-        print(f"{label}: surviving cloud fraction " + ", ".join(f"{x:.2f} (t = {y:.1f} t_cc)"
+        print(f"{label}: surviving cloud fraction " + ", ".join(f"{x:.2f} (t = {y:.2f} tau_KH)"
                                                                for y, x in zip(t, f)))
     blob_plot(results, Path(rundir) / png)
 

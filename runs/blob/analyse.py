@@ -1,4 +1,4 @@
-"""Surviving cloud mass against t/t_cc for every output*/ directory of this run (one per scheme)
+"""Surviving cloud mass against t/tau_KH for every output*/ directory of this run (one per scheme)
 and density slices; writes blob.png."""
 from pathlib import Path
 
