@@ -334,7 +334,8 @@ PROBLEMS = {
                           {"smoke": {"ics.resolution": 8, "simulation.t_end": 1.0,
                                      "output.interval": 0.25, "turbulence.acceleration": 0.6}}),
     "keplerian": Problem("keplerian", {"P-SPH": {}, "P-SPH constant alpha":
-                                       {"hydro.viscosity": "constant", "hydro.alpha": 1.0},
+                                       {"hydro.viscosity": "constant", "hydro.alpha": 1.0,
+                                        "simulation.t_end": 12 * np.pi},   # gone by 2 orbits
                                        "density SPH": DENSITY},
                          report_keplerian,
                          {"smoke": {"ics.resolution": 12, "simulation.t_end": 2 * np.pi,
@@ -367,17 +368,14 @@ class Interrupted(RuntimeError):
 
 def run_variant(src: Path, dest: Path, overrides: dict, rerun=False) -> Path:
     """Run runs/<src>/config.toml with overrides in `dest`: skipped when already complete,
-    continued from its checkpoint when it was stopped or when the config changed only where a
-    restart may change it (a later t_end, other output times), else started afresh."""
+    continued from its checkpoint when it was stopped or when the resolved config (runs/<src>
+    with the overrides) changed only where a restart may change it (a later t_end, other output
+    times), else started afresh.  dest/overrides.txt records the overrides."""
     from .config import ICS_SECTION, physics_changes, plain
     from .io import checkpoint as ckpt
     from .run import Run, configure
     sets = dict(overrides) | {"output.progress": False}
-    tag = repr(sorted(overrides.items()))
-    found = []
-    if not rerun and (dest / "overrides.txt").exists() and \
-            (dest / "overrides.txt").read_text() == tag:
-        found = ckpt.checkpoints(dest / "output" / "restart")
+    found = [] if rerun else ckpt.checkpoints(dest / "output" / "restart")
     if found:
         meta = ckpt.read_meta(found[0])
         old, new = meta["config"], plain(configure(src, sets).config.as_dict())
@@ -385,6 +383,7 @@ def run_variant(src: Path, dest: Path, overrides: dict, rerun=False) -> Path:
             found = []
     if found:
         shutil.copy(src / "config.toml", dest / "config.toml")
+        (dest / "overrides.txt").write_text(repr(sorted(overrides.items())) + "\n")
         if meta["integrator"]["t"] >= new["simulation"]["t_end"]:
             return dest
         out = Run(dest, sets, restart=True).execute()
@@ -393,7 +392,7 @@ def run_variant(src: Path, dest: Path, overrides: dict, rerun=False) -> Path:
             shutil.rmtree(dest)
         dest.mkdir(parents=True)
         shutil.copy(src / "config.toml", dest / "config.toml")
-        (dest / "overrides.txt").write_text(tag)
+        (dest / "overrides.txt").write_text(repr(sorted(overrides.items())) + "\n")
         out = Run(dest, sets).execute()
     if out.stopped:
         raise Interrupted(f"{dest}: stopped ({out.stopped}); run galsph validate again to "
