@@ -204,7 +204,7 @@ def report_kh_rollup(prob, dirs, out, level):
         fits = {k: V.fit_amplitude_growth(r[1], r[2], U0) for k, r in res.items()}
         cell = {k: f"{f[0]:.3g} ({100 * (f[0] / sigma - 1):+.0f} %), t = {f[1]:.2f}-{f[2]:.2f}"
                 if f[0] > 0 else "no linear phase in the snapshots" for k, f in fits.items()}
-        rows.append(Row(name, "growth rate of the amplitude while 2 A_min < A < U0/5",
+        rows.append(Row(name, "growth rate of the amplitude while 2 A_min < A < U0/10",
                         cell["P-SPH"], cell["density SPH"],
                         f"{sigma:.3f} (linear theory of the smooth profile)", None,
                         {k: f[0] for k, f in fits.items()} | {"sigma": sigma}))
@@ -270,28 +270,27 @@ BOOST = [142.3, -31.4]
 
 
 def report_keplerian(prob, dirs, out, level):
-    results, rows = {}, []
-    for label, d in dirs.items():
-        results[label] = V.disk_series(Path(d) / "output")
+    """Orbits the ring survives (>= 80 % of it on circular orbits) and the drift of j(r) at half
+    the shortest run (the maps of the PNG: the constant-alpha ring is gone, the others not)."""
+    t_map = min(V.snapshots(Path(d) / "output")[-1][0] for d in dirs.values()) / 2
+    results = {label: V.disk_series(Path(d) / "output", t_map=t_map) for label, d in dirs.items()}
     V.disk_plot(results, out / "keplerian.png")
     summary = {}
-    for label, (t, f, last, _, _) in results.items():
+    for label, (t, f, prof, _, _, tm) in results.items():
         orbits, intact = V.orbits_survived(t, f)
-        inner = (last["r"] > 0.75) & (last["r"] < 1.75)
+        inner = (prof["r"] > 0.75) & (prof["r"] < 1.75)
         summary[label] = (orbits, intact, float(f[-1]),
-                          float(np.nanmax(np.abs(last["j_rel"][inner]))))
+                          float(np.nanmax(np.abs(prof["j_rel"][inner]))), tm / (2 * np.pi))
     cd, const, dens = (summary[k] for k in ("P-SPH", "P-SPH constant alpha", "density SPH"))
 
     def fmt(s):
         return f"{s[0]:.1f}{'+' if s[1] else ''} orbits (circular fraction {s[2]:.2f} at the end)"
-    rows.append(Row("keplerian", "orbits with >= 80 % of the ring on circular orbits (+: to the "
-                    "end of the run)", f"{fmt(cd)}; constant alpha = 1: {fmt(const)}", fmt(dens),
-                    "CD10 survives longer than constant viscosity", cd[0] > const[0] or
-                    (cd[1] and cd[2] > const[2]),
-                    {"cd": cd, "constant": const, "density": dens}))
-    rows.append(Row("keplerian", "max abs(j/j_K - 1), 0.75 < r < 1.75, at the end",
-                    f"{cd[3]:.3g}; constant alpha: {const[3]:.3g}", f"{dens[3]:.3g}", "0"))
-    return rows
+    return [Row("keplerian", "orbits with >= 80 % of the ring on circular orbits (+: to the end "
+                "of the run)", f"{fmt(cd)}; constant alpha = 1: {fmt(const)}", fmt(dens),
+                "CD10 survives longer than constant viscosity", cd[0] > const[0] or
+                (cd[1] and cd[2] > const[2]), {"cd": cd, "constant": const, "density": dens}),
+            Row("keplerian", f"max abs(j/j_K - 1), 0.75 < r < 1.75, at {cd[4]:.1f} orbits",
+                f"{cd[3]:.3g}; constant alpha: {const[3]:.3g}", f"{dens[3]:.3g}", "0")]
 
 
 GALILEAN = {"ics.resolution": 32, "simulation.t_end": 1.0, "output.interval": 0.1,

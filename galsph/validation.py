@@ -177,9 +177,9 @@ def fit_growth(t, e, lo=3.0, hi=1e-2, e_ref=None):
 
 def fit_amplitude_growth(t, amp, U0):
     """(sigma, t0, t1): fit_growth on A^2 from when the seeded-mode amplitude A first exceeds
-    twice its minimum until it reaches U0 / 5 (McNally's seed is not the eigenmode: the first
-    phase is its rearrangement)."""
-    return fit_growth(np.asarray(t), np.asarray(amp) ** 2, lo=4.0, hi=0.04, e_ref=U0 ** 2)
+    twice its minimum (McNally's seed is not the eigenmode: the first phase is its
+    rearrangement) until it reaches U0 / 10 (beyond, the growth slows: non-linear)."""
+    return fit_growth(np.asarray(t), np.asarray(amp) ** 2, lo=4.0, hi=0.01, e_ref=U0 ** 2)
 
 
 def kh_growth_series(outdir, mode, U0):
@@ -367,44 +367,53 @@ def disk_metrics(parts, pot, r_ring=(0.6, 1.9)):
             "r": rc, "sigma": m_b / area, "j_rel": j_rel}
 
 
-def disk_series(outdir, r_ring=(0.6, 1.9)):
-    """t, the circular fraction of every snapshot, and the last snapshot's profiles."""
+def disk_series(outdir, r_ring=(0.6, 1.9), t_map=None):
+    """t, the circular fraction of every snapshot, and the profiles (disk_metrics) and particles
+    of the snapshot nearest t_map (default: the last)."""
     pot = _potential_of(outdir)
-    t, f, last = [], [], None
+    t, f, at = [], [], None
     for time, path in snapshots(outdir):
         p, _ = read_snapshot(path)
-        last = disk_metrics(p, pot, r_ring)
+        m = disk_metrics(p, pot, r_ring)
         t.append(time)
-        f.append(last["circular_fraction"])
-    return np.array(t), np.array(f), last, p, pot
+        f.append(m["circular_fraction"])
+        if t_map is None or at is None or abs(time - t_map) < abs(at[0] - t_map):
+            at = (time, m, p)
+    return np.array(t), np.array(f), at[1], at[2], pot, at[0]
 
 
 def orbits_survived(t, frac, period=2 * np.pi, threshold=0.8):
-    """Orbits (of period `period`) before the circular fraction first drops below threshold."""
+    """Orbits (of period `period`) to the last snapshot before the circular fraction first drops
+    below threshold, and whether it never does."""
     bad = np.flatnonzero(frac < threshold)
-    return float((t[bad[0]] if bad.size else t[-1]) / period), bool(bad.size == 0)
+    if bad.size == 0:
+        return float(t[-1] / period), True
+    return float(t[max(bad[0] - 1, 0)] / period), False
 
 
 def disk_plot(results, path):
-    """results: {label: (t, frac, last, parts, pot)} -> particle maps at the end, Sigma(r) and
-    j(r)/j_K - 1, and the circular fraction against orbits."""
+    """results: {label: disk_series(...)} -> particle maps and j(r)/j_K - 1 at the map time,
+    and the circular fraction against orbits."""
     plt = _pyplot()
     n = len(results)
     fig, ax = plt.subplots(1, n + 2, figsize=(4.3 * (n + 2), 4.2))
-    for i, (label, (t, f, last, p, pot)) in enumerate(results.items()):
+    j_max = 0.2
+    for i, (label, (t, f, prof, p, pot, t_map)) in enumerate(results.items()):
         c = COLOURS[i % len(COLOURS)]
         d = p.pos[:, :2] - pot.centre[:2]
         ax[i].scatter(d[:, 0], d[:, 1], s=0.3, color=c, lw=0)
         ax[i].set_aspect("equal")
         ax[i].set_xlim(-2.3, 2.3)
         ax[i].set_ylim(-2.3, 2.3)
-        ax[i].set_title(f"{label}\nt = {t[-1] / (2 * np.pi):.1f} orbits at r = 1", fontsize=9)
-        ax[n].plot(last["r"], last["j_rel"], "-", color=c, label=label)
+        ax[i].set_title(f"{label}\nt = {t_map / (2 * np.pi):.1f} orbits at r = 1", fontsize=9)
+        ax[n].plot(prof["r"], prof["j_rel"], "-", color=c, label=label)
+        inner = (prof["r"] > 0.75) & (prof["r"] < 1.75)
+        j_max = max(j_max, 1.1 * float(np.nanmax(np.abs(prof["j_rel"][inner]))))
         ax[n + 1].plot(t / (2 * np.pi), f, "o-", ms=3, color=c, label=label)
     ax[n].axhline(0, color="k", lw=0.8)
-    ax[n].set_ylim(-0.2, 0.2)
+    ax[n].set_ylim(-j_max, j_max)
     ax[n].set_xlabel("r")
-    ax[n].set_ylabel("j / j_Kepler - 1 (end)")
+    ax[n].set_ylabel(f"j / j_Kepler - 1 (t = {t_map / (2 * np.pi):.1f} orbits)")
     ax[n + 1].set_ylim(0, 1.05)
     ax[n + 1].axhline(0.8, color="k", ls=":", lw=0.8)
     ax[n + 1].set_xlabel("orbits at r = 1")
@@ -418,11 +427,11 @@ def keplerian_report(rundir, png="keplerian.png"):
     for d in sorted(Path(rundir).glob("output*")):
         if snapshots(d):
             results[d.name] = disk_series(d)
-            t, f, last, _, _ = results[d.name]
+            t, f, last, _, _, _ = results[d.name]
             orbits, intact = orbits_survived(t, f)
             inner = (last["r"] > 0.75) & (last["r"] < 1.75)
             print(f"{d.name}: circular fraction {f[-1]:.3f} at {t[-1] / (2 * np.pi):.1f} orbits; "
-                  f"{'intact to the end' if intact else f'below 0.8 after {orbits:.1f} orbits'}; "
+                  f"{'intact to the end' if intact else f'>= 0.8 to {orbits:.1f} orbits'}; "
                   f"max |j/j_K - 1| (0.75 < r < 1.75) = {np.nanmax(np.abs(last['j_rel'][inner])):.3g}")
     disk_plot(results, Path(rundir) / png)
 
