@@ -182,32 +182,38 @@ def report_gresho(prob, dirs, out, level):
 
 
 def report_kh_rollup(prob, dirs, out, level):
-    """McNally KH and the contrast-10 contact: the seeded mode's amplitude at the end (and at
-    the middle), P-SPH against density SPH; the contrast-10 criterion: P-SPH's mode at 2 t_KH
-    at least twice density SPH's (roll-up against surface-tension suppression)."""
+    """McNally KH and the contrast-10 contact, per resolution (variants "P-SPH N", "density SPH
+    N"; no N: the run directory's): the seeded mode's amplitude at the middle and the end,
+    P-SPH against density SPH; McNally: its growth rate against linear theory; contrast 10:
+    P-SPH's mode at 2 t_KH at least twice density SPH's (roll-up against surface-tension
+    suppression)."""
     name = prob.rundir
     res = {label: (Path(d) / "output", *V.mode_series(Path(d) / "output", 2))
            for label, d in dirs.items()}
     t_end = min(r[1][-1] for r in res.values())
     V.kh_rollup_plot(res, [t_end / 3, 2 * t_end / 3, t_end], out / f"{name}.png")
-    (_, tp, ap), (_, td, ad) = res["P-SPH"], res["density SPH"]
-    mid = len(tp) // 2
-    ratio = ap[-1] / ad[-1]
     crit = name == "kh_contrast10"
-    rows = [Row(name, f"seeded-mode amplitude at t = {tp[mid]:g} and {tp[-1]:g}",
-                f"{ap[mid]:.3g}, {ap[-1]:.3g}", f"{ad[mid]:.3g}, {ad[-1]:.3g}",
-                "P-SPH >= 2x density SPH at 2 t_KH" if crit else "",
-                bool(ratio >= 2.0) if crit and level != "smoke" else None,
-                {"psph": ap, "density": ad, "t": tp, "ratio": ratio})]
     if name == "kh_mcnally":
         _, U0, sigma = V.kh_theory(RUNS / prob.rundir)
-        fits = {k: V.fit_amplitude_growth(r[1], r[2], U0) for k, r in res.items()}
-        cell = {k: f"{f[0]:.3g} ({100 * (f[0] / sigma - 1):+.0f} %), t = {f[1]:.2f}-{f[2]:.2f}"
-                if f[0] > 0 else "no linear phase in the snapshots" for k, f in fits.items()}
-        rows.append(Row(name, "growth rate of the amplitude while 2 A_min < A < U0/10",
-                        cell["P-SPH"], cell["density SPH"],
-                        f"{sigma:.3f} (linear theory of the smooth profile)", None,
-                        {k: f[0] for k, f in fits.items()} | {"sigma": sigma}))
+    rows = []
+    for suffix in sorted({lb.removeprefix("P-SPH") for lb in res if lb.startswith("P-SPH")},
+                         key=len):
+        at = f" ({suffix.strip()}^2)" if suffix else ""
+        (_, tp, ap), (_, td, ad) = res["P-SPH" + suffix], res["density SPH" + suffix]
+        mid = len(tp) // 2
+        ratio = ap[-1] / ad[-1]
+        rows.append(Row(name, f"seeded-mode amplitude at t = {tp[mid]:g} and {tp[-1]:g}{at}",
+                        f"{ap[mid]:.3g}, {ap[-1]:.3g}", f"{ad[mid]:.3g}, {ad[-1]:.3g}",
+                        f"P-SPH >= 2x density SPH at 2 t_KH (ratio {ratio:.1f})" if crit else "",
+                        bool(ratio >= 2.0) if crit and level != "smoke" else None,
+                        {"psph": ap, "density": ad, "t": tp, "ratio": ratio}))
+        if name == "kh_mcnally":
+            fits = [V.fit_amplitude_growth(t, a, U0) for t, a in ((tp, ap), (td, ad))]
+            cell = [f"{f[0]:.3g} ({100 * (f[0] / sigma - 1):+.0f} %), t = {f[1]:.2f}-{f[2]:.2f}"
+                    if f[0] > 0 else "no linear phase in the snapshots" for f in fits]
+            rows.append(Row(name, f"growth rate of the amplitude while 2 A_min < A < U0/10{at}",
+                            *cell, f"{sigma:.3f} (linear theory of the smooth profile)", None,
+                            {"P-SPH": fits[0][0], "density SPH": fits[1][0], "sigma": sigma}))
     return rows
 
 
@@ -319,7 +325,10 @@ PROBLEMS = {
     "kh_mcnally": Problem("kh_mcnally", {"P-SPH": {}, "density SPH": DENSITY}, report_kh_rollup,
                           {"smoke": {"ics.resolution": 24, "simulation.t_end": 1.2,
                                      "output.interval": 0.1}}),
-    "kh_contrast10": Problem("kh_contrast10", {"P-SPH": {}, "density SPH": DENSITY},
+    "kh_contrast10": Problem("kh_contrast10", {"P-SPH": {}, "density SPH": DENSITY,
+                                               "P-SPH 128": {"ics.resolution": 128},
+                                               "density SPH 128": DENSITY |
+                                               {"ics.resolution": 128}},
                              report_kh_rollup,
                              {"smoke": {"ics.resolution": 16, "simulation.t_end": 0.5,
                                         "output.interval": 0.25}}),
