@@ -143,7 +143,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "turbulence": {
         "on": Key("bool", False, help="solenoidal Ornstein-Uhlenbeck driving (periodic 3D cube)"),
-        "acceleration": _num(0.0, default=0.2, excl=True, help="rms acceleration of the field"),
+        "acceleration": _num(0.0, default=0.2, excl=True, help="rms of each Cartesian component of the field (rms |a| is sqrt(3) "
+                             "times this)"),
         "k_min": _num(0.0, default=1.0, excl=True, help="driven |n| range, k = 2 pi n / L"),
         "k_max": _num(0.0, default=3.0, excl=True),
         "t_corr": _num(0.0, default=1.0, excl=True, help="correlation time of the OU process"),

@@ -6,7 +6,8 @@ Federrath 2010).
     a_n(t + dt_u) = f a_n(t) + sqrt(1 - f^2) sigma P_n (g1 + i g2),  f = exp(-dt_u / t_corr)
 
 with P_n = 1 - n n^T/|n|^2 (solenoidal projection), g1, g2 standard normal 3-vectors and
-sigma chosen so that the field has rms acceleration `acceleration`.  The amplitudes change at
+sigma chosen so that each Cartesian component of the field has rms `acceleration` (space and
+time average; rms |a| = sqrt(3) acceleration).  The amplitudes change at
 the update times m dt_u only, from a generator keyed on (seed, m), so the field does not depend
 on how the particles are stepped; the amplitudes are part of the checkpoint (state/restore).
 """
@@ -57,7 +58,8 @@ class Driving:
         nk = len(self.kvec)
         self.proj = np.eye(3)[None] - (self.kvec[:, :, None] * self.kvec[:, None, :]
                                        / np.sum(self.kvec ** 2, axis=1)[:, None, None])
-        # <|a|^2> = sum_n 2 <|a_n|^2> = 2 nk sigma^2 (2 * 2/3 per projected complex 3-vector)
+        # <|a|^2> = sum_n 2 <|a_n|^2> = 8 nk sigma^2 (E|P g|^2 = 2 for each of the real and
+        # imaginary parts): one component has <a_x^2> = 8 nk sigma^2 / 3 = acceleration^2
         self.sigma = acceleration / np.sqrt(2.0 * nk * 4.0 / 3.0)
         self.f = np.exp(-dt_update / t_corr)
         self.dt_update = float(dt_update)

@@ -53,3 +53,39 @@ def test_collisionless_orbit_in_a_point_mass_potential():
     assert e0[2] == pytest.approx(-1e-3 * (1 + 1 / 3.0))        # sum m Phi
     # the outer particle takes longer steps (orbital timestep ~ r^1.5)
     assert it.parts.time_bin[1 - inner] < it.parts.time_bin[inner]
+
+
+def _driving_field(d, pts):
+    from galsph.physics.turbulence import _field
+    acc = np.zeros_like(pts)
+    _field(pts, np.arange(len(pts)), d.kvec, np.ascontiguousarray(d.amp.real),
+           np.ascontiguousarray(d.amp.imag), d.L, acc)
+    return acc
+
+
+def test_turbulence_driving_is_solenoidal_with_the_stated_amplitude_and_correlation():
+    """The OU driving field: divergence-free (finite differences against k |a|), each component
+    with rms `acceleration` over space and time, and amplitudes correlated as exp(-dt/t_corr)."""
+    from galsph.physics.turbulence import Driving
+    d = Driving(2.0, 0.3, k_min=1.0, k_max=3.0, t_corr=0.5, dt_update=0.05, seed=3)
+    rng = np.random.default_rng(0)
+    x = rng.random((200, 3)) * 2.0
+    eps = 1e-5
+    e = np.eye(3) * eps
+    div = sum((_driving_field(d, x + e[k]) - _driving_field(d, x - e[k]))[:, k]
+              for k in range(3)) / (2 * eps)
+    grad_scale = 2 * np.pi * 3 / 2.0 * np.sqrt(np.mean(_driving_field(d, x) ** 2))
+    assert np.max(np.abs(div)) < 1e-6 * grad_scale
+    g = (np.arange(12) + 0.5) / 12 * 2.0
+    grid = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3).copy()
+    ms, amps = [], []
+    for t in np.arange(0.0, 100.0, 0.05):
+        d.advance(t)
+        amps.append(d.amp.copy())
+        if len(amps) % 10 == 0:
+            ms.append(np.mean(_driving_field(d, grid) ** 2, axis=0))
+    assert np.sqrt(np.mean(ms)) == pytest.approx(0.3, rel=0.08)
+    a = np.array(amps).reshape(len(amps), -1)
+    corr = [np.mean(np.real(np.sum(a[lag:] * np.conj(a[:len(a) - lag]), axis=1)))
+            / np.mean(np.sum(np.abs(a) ** 2, axis=1)) for lag in (10, 20)]
+    np.testing.assert_allclose(corr, np.exp(-np.array([0.5, 1.0]) / 0.5), atol=0.06)
