@@ -351,6 +351,7 @@ PROBLEMS = {
                                     "potential.timestep_fraction": 0.03}}),
     "gresho": Problem("gresho", {f"{k} {n}": kv | {"ics.resolution": n}
                                  for k, kv in (("cubic/20", {}),
+                                               ("cubic/20 glass", {"ics.lattice": "glass"}),
                                                ("wendland_c4/50",
                                                 {"hydro.kernel": "wendland_c4",
                                                  "hydro.n_ngb": 50}))

@@ -12,7 +12,7 @@ import numpy as np
 from galsph.config import Key
 from galsph.particles import Particles
 
-from .lattice import block, support_radius
+from .lattice import LATTICES, block, support_radius
 
 _POS = {"min": 0.0, "exclusive_min": True}
 
@@ -58,6 +58,8 @@ GRESHO_SCHEMA = {
     "problem": Key("str", "gresho"),
     "rho": Key("float", 1.0, **_POS),
     "P0": Key("float", 0.0, min=0.0, help="background pressure (SWIFT: 0)"),
+    "lattice": Key("str", "cubic", choices=("cubic", "glass"),
+                   help="square lattice, or a glass (ics/glass.py) of that mean spacing"),
     "resolution": Key("int", 64, min=8, max=100000, help="lattice cells per unit length"),
     "velocity": _boost(),
 }
@@ -187,10 +189,10 @@ def gresho_solution(r, P0=0.0):
 
 
 def make_gresho(params, ctx) -> Particles:
-    """Gresho-Chan vortex at the centre of the (unit) box on a square lattice."""
+    """Gresho-Chan vortex at the centre of the (unit) box on a square lattice or a glass."""
     _need_2d(ctx, "gresho")
     box = np.asarray(ctx["box"], dtype=np.float64)
-    pts, vol = block(np.zeros(3), box, 1.0 / params["resolution"], 2, "cubic")
+    pts, vol = block(np.zeros(3), box, 1.0 / params["resolution"], 2, params["lattice"])
     d = pts[:, :2] - 0.5 * box[:2]
     r = np.hypot(d[:, 0], d[:, 1])
     vphi, P = gresho_solution(r, params["P0"])
@@ -207,7 +209,7 @@ UNIFORM_SCHEMA = {
     "rho": Key("float", 1.0, **_POS),
     "c": Key("float", 1.0, **_POS, help="sound speed: P = rho c^2 / gamma"),
     "resolution": Key("int", 32, min=2, max=100000, help="lattice cells per unit length"),
-    "lattice": Key("str", "auto", choices=("auto", "cubic", "bcc"), help="auto: bcc in 3D"),
+    "lattice": Key("str", "auto", choices=("auto",) + LATTICES, help="auto: bcc in 3D"),
 }
 
 

@@ -5,7 +5,7 @@ import numpy as np
 
 from galsph import kernels
 
-LATTICES = ("cubic", "bcc")
+LATTICES = ("cubic", "bcc", "glass")
 
 
 def lattice(lo, hi, counts, kind="cubic"):
@@ -38,7 +38,11 @@ def points_per_cell(kind: str) -> int:
 
 
 def block(lo, hi, spacing, dim, kind):
-    """Lattice filling [lo, hi) with cells of about `spacing` (counts rounded per axis)."""
+    """Lattice filling [lo, hi) with cells of about `spacing` (counts rounded per axis), or a
+    glass at that mean spacing (kind "glass", ics/glass.py).  Returns (points, volume each)."""
+    if kind == "glass":
+        from .glass import tiled
+        return tiled(lo, hi, spacing, dim)
     counts = [0, 0, 0]
     for k in range(dim):
         counts[k] = max(1, int(round((hi[k] - lo[k]) / spacing)))

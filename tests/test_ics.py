@@ -49,3 +49,43 @@ def test_kh_equal_mass_rows_carry_the_density_profile(profile):
     if profile == "mcnally":                                     # seed over the whole box
         np.testing.assert_allclose(p.vel[:, 1], 0.01 * np.sin(4 * np.pi * p.pos[:, 0]),
                                    atol=1e-12)
+
+
+def _sph_density_scatter(pos, dim, kernel="cubic", n_ngb=20.0):
+    """rms of rho/<rho> - 1 of equal masses at `pos` in the periodic unit box."""
+    from galsph import tree as treemod
+    from galsph.hydro import Hydro, HydroParams
+    from galsph.particles import Particles
+    period = np.where(np.arange(3) < dim, 1.0, 0.0)
+    n = len(pos)
+    p = Particles.gas(pos, np.zeros((n, 3)), np.full(n, 1.0 / n), h=np.full(n, 3.0 / n ** 0.5))
+    p.A[:] = 1.0
+    p.reorder(treemod.sort_order(p.pos, period))
+    hydro = Hydro(HydroParams(scheme="density-entropy", kernel=kernel, dim=dim, n_ngb=n_ngb),
+                  period)
+    hydro.density(p, treemod.build(p.pos, p.h, period), np.ones(n, np.bool_))
+    return float(np.std(p.rho) / np.mean(p.rho))
+
+
+def test_glass_tile_is_uniform_without_pairs_or_lattice_order():
+    from scipy.spatial import cKDTree
+    from galsph.ics.glass import tile
+    g = tile(2)
+    side = 32
+    assert g.shape == (side * side, 3) and np.all((g[:, :2] >= 0) & (g[:, :2] < 1))
+    rng = np.random.default_rng(5)
+    random = np.zeros_like(g)
+    random[:, :2] = rng.random((len(g), 2))
+    assert _sph_density_scatter(g, 2) < 0.01 < 0.2 < _sph_density_scatter(random, 2)
+    d = cKDTree(g[:, :2], boxsize=1.0).query(g[:, :2], 2)[0][:, 1] * side
+    assert d.min() > 0.7              # no close pairs (the cubic spline's pairing)
+    assert d.std() > 0.015            # not a lattice: nearest-neighbour distances vary
+
+
+def test_tiled_glass_fills_a_region_at_the_mean_spacing():
+    from galsph.ics.glass import tiled
+    lo, hi = np.array([0.1, 0.2, 0.0]), np.array([0.9, 0.7, 0.0])
+    pts, vol = tiled(lo, hi, 1 / 50, 2)
+    assert np.all((pts[:, :2] >= lo[:2]) & (pts[:, :2] < hi[:2])) and np.all(pts[:, 2] == 0)
+    assert len(pts) == pytest.approx(0.8 * 0.5 * 50 ** 2, rel=0.02)
+    assert vol * len(pts) == pytest.approx(0.4)
