@@ -80,7 +80,7 @@ def tile(dim, seed=0):
     random positions drawn with `seed` (RELAX).  Tiles are kept small: the longest density
     waves of a relaxation decay as (spacing/box)^2."""
     if dim not in RELAX:
-        raise ValueError(f"a glass needs dimensions = 2 or 3, not {dim}")
+        raise ValueError(f'lattice = "glass" needs [simulation] dimensions = 2 or 3, not {dim}')
     side = {2: 32, 3: 16}[dim]
     n = side ** dim
     pos = np.zeros((n, 3))
