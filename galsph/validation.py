@@ -234,20 +234,25 @@ def convergence_order(n1d, l1):
     return float(-np.polyfit(np.log(n1d), np.log(l1), 1)[0])
 
 
-def gresho_plot(profiles, path):
-    """profiles: {label: (r, v_phi)} -> v_phi(r) beside the exact profile."""
+def gresho_plot(profiles, path, ncols=3):
+    """profiles: {label: (r, v_phi)} -> v_phi(r) beside the exact profile, `ncols` per row
+    (the validation set: one row per kernel, one column per resolution)."""
     from galsph.ics.flows import gresho_solution
     plt = _pyplot()
-    fig, ax = plt.subplots(1, len(profiles), figsize=(4.2 * len(profiles), 4), squeeze=False)
+    ncols = min(ncols, len(profiles))
+    nrows = -(-len(profiles) // ncols)
+    fig, ax = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.6 * nrows), squeeze=False)
     rr = np.linspace(0, 0.5, 400)
-    for a, (label, (r, v)) in zip(ax[0], profiles.items()):
+    for a in ax.flat[len(profiles):]:
+        a.set_visible(False)
+    for a, (label, (r, v)) in zip(ax.flat, profiles.items()):
         a.plot(r, v, ".", ms=1, alpha=0.4, color="tab:blue")
         a.plot(rr, gresho_solution(rr)[0], "k-", lw=1)
         a.set_xlim(0, 0.5)
         a.set_ylim(-0.1, 1.1)
         a.set_title(label, fontsize=9)
         a.set_xlabel("r")
-    ax[0, 0].set_ylabel("v_phi")
+        a.set_ylabel("v_phi")
     _finish(plt, fig, path, 90)
 
 
