@@ -66,6 +66,8 @@ def report_square(prob, dirs, out, level):
     times = sorted({min(1.0, t_end), t_end})            # the issue's t = 1 and 10 (smoke: one)
     snaps = {(k, t): read_snapshot(_near(d, t)) for k, d in dirs.items() for t in times}
     m = {key: V.square_metrics(p, h, P0) for key, (p, h) in snaps.items()}
+    p0, h0 = read_snapshot(V.snapshots(Path(dirs["P-SPH"]) / "output")[0][1])
+    fill0 = V.corner_fill(p0, h0["BoxSizeXYZ"])          # the ICs' (lattice rows in a corner)
     V.square_plot({f"{k}, t = {t:g}": v for (k, t), v in snaps.items()
                    if t == times[-1] or "conductivity" not in k}, out / "square.png", P0)
     rows = []
@@ -79,6 +81,11 @@ def report_square(prob, dirs, out, level):
         rows.append(Row("square", f"max abs(P-P0)/P0; rms v, t = {t:g}",
                         f"{a['max_dP']:.3g}; {a['v_rms']:.3g}",
                         f"{b['max_dP']:.3g}; {b['v_rms']:.3g}", "0; 0 (hydrostatic)"))
+        rows.append(Row("square", f"shape: the square's gas in its corners (corner fill), "
+                        f"t = {t:g}", f"{a['corner_fill'] / fill0:.2f}",
+                        f"{b['corner_fill'] / fill0:.2f}", "1 (a square); 0 (a disc)", None,
+                        {"P-SPH": a["corner_fill"] / fill0,
+                         "density SPH": b["corner_fill"] / fill0}))
         if ("P-SPH + conductivity", t) in m:
             a, b = m["P-SPH + conductivity", t], m["density SPH + conductivity", t]
             rows.append(Row("square", f"with conductivity alpha_C = {COND['hydro.conductivity']}"

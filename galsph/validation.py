@@ -50,14 +50,28 @@ def interface_particles(parts, box):
     return edge
 
 
+def corner_fill(parts, box, half=0.25, corner=0.05):
+    """The square's shape: the square's gas (entropy below the geometric mean of the two
+    phases') in the four corner squares of side `corner` inside the initial square (centre of
+    the box, half-side `half` box units) per unit area, over its mean over the square -- about
+    1 for a square (exactly: the value of the ICs), 0 for the disc surface tension makes."""
+    box = np.asarray(box, dtype=np.float64)
+    d = np.abs(np.mod(parts.pos[:, :2], box[:2]) / box[:2] - 0.5)
+    inner = parts.A < np.sqrt(parts.A.min() * parts.A.max())
+    in_corner = np.all((d > half - corner) & (d < half), axis=1)
+    per_area = np.count_nonzero(inner) / (2 * half) ** 2
+    return float(np.count_nonzero(inner & in_corner) / (per_area * 4 * corner ** 2))
+
+
 def square_metrics(parts, header, P0):
     """Pressure deviation |P - P0|/P0: mean over the interface particles and max over all;
-    rms velocity (P is P_bar for P-SPH, A rho^gamma for density SPH)."""
+    rms velocity (P is P_bar for P-SPH, A rho^gamma for density SPH); corner_fill."""
     box = np.asarray(header["BoxSizeXYZ"])
     dP = np.abs(parts.P_bar / P0 - 1.0)
     edge = interface_particles(parts, box)
     return {"edge_dP": float(dP[edge].mean()), "max_dP": float(dP.max()),
-            "v_rms": float(np.sqrt(np.mean(np.sum(parts.vel ** 2, axis=1))))}
+            "v_rms": float(np.sqrt(np.mean(np.sum(parts.vel ** 2, axis=1)))),
+            "corner_fill": corner_fill(parts, box)}
 
 
 def square_plot(results, path, P0):

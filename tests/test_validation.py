@@ -35,6 +35,11 @@ def test_square_psph_pressure_blip_much_smaller_than_density_sph(rows):
     assert r.data["density SPH"] > 0.2       # the density-SPH blip is really there
 
 
+def test_square_keeps_its_corners_with_psph_only(rows):
+    shape = [r for r in _rows(rows, "square") if "corner fill" in r.metric][0].data
+    assert shape["P-SPH"] > 0.9 and shape["density SPH"] < 0.5, shape
+
+
 def test_conductivity_reduces_the_density_sph_blip(rows):
     without = _rows(rows, "square")[0].data
     with_c = [r for r in _rows(rows, "square") if "conductivity" in r.metric][0].data
