@@ -190,10 +190,10 @@ def report_gresho(prob, dirs, out, level):
 
 def report_kh_rollup(prob, dirs, out, level):
     """McNally KH and the contrast-10 contact, per resolution (variants "P-SPH N", "density SPH
-    N"; no N: the run directory's): the seeded mode's amplitude at the middle and the end,
-    P-SPH against density SPH; McNally: its growth rate against linear theory; contrast 10:
-    P-SPH's mode at 2 t_KH at least twice density SPH's (roll-up against surface-tension
-    suppression)."""
+    N"; no N: the run directory's): the seeded mode's amplitude at the middle and the end, and
+    the roll-up (V.overturn) at the end, P-SPH against density SPH; McNally: the growth rate
+    against linear theory; contrast 10: P-SPH rolled up by 2 t_KH, density SPH not (its
+    surface tension holds the interface single-valued)."""
     name = prob.rundir
     res = {label: (Path(d) / "output", *V.mode_series(Path(d) / "output", 2))
            for label, d in dirs.items()}
@@ -211,9 +211,17 @@ def report_kh_rollup(prob, dirs, out, level):
         ratio = ap[-1] / ad[-1]
         rows.append(Row(name, f"seeded-mode amplitude at t = {tp[mid]:g} and {tp[-1]:g}{at}",
                         f"{ap[mid]:.3g}, {ap[-1]:.3g}", f"{ad[mid]:.3g}, {ad[-1]:.3g}",
-                        f"P-SPH >= 2x density SPH at 2 t_KH (ratio {ratio:.1f})" if crit else "",
-                        bool(ratio >= 2.0) if crit and level != "smoke" else None,
+                        f"ratio at the end {ratio:.1f}" if crit else "", None,
                         {"psph": ap, "density": ad, "t": tp, "ratio": ratio}))
+        over = {}
+        for scheme in ("P-SPH", "density SPH"):
+            p, h = read_snapshot(_last(dirs[scheme + suffix]))
+            over[scheme] = V.overturn(p, h["BoxSizeXYZ"])
+        rolled = over["P-SPH"] >= 0.25 and over["density SPH"] < 0.25
+        rows.append(Row(name, f"roll-up: fraction of columns with an overturned interface at "
+                        f"t = {tp[-1]:g}{at}", f"{over['P-SPH']:.2f}", f"{over['density SPH']:.2f}",
+                        "P-SPH rolls up (>= 0.25), density SPH does not (< 0.25)" if crit
+                        else "", bool(rolled) if crit and level != "smoke" else None, over))
         if name == "kh_mcnally":
             fits = [V.fit_amplitude_growth(t, a, U0) for t, a in ((tp, ap), (td, ad))]
             cell = [f"{f[0]:.3g} ({100 * (f[0] / sigma - 1):+.0f} %), t = {f[1]:.2f}-{f[2]:.2f}"

@@ -466,6 +466,25 @@ def mode_series(outdir, mode):
     return np.array(t), np.array(amp)
 
 
+def overturn(parts, box, cells=16):
+    """Roll-up of the two shear layers: the band's gas (entropy below the geometric mean of the
+    two phases') as a fraction on a cells x cells grid, thresholded at 1/2; the number of phase
+    changes along each column, minus the 2 of two single-valued interfaces, halved and averaged
+    over the columns -- the fraction of columns where an interface is overturned (0 for flat
+    or wavy interfaces; cells coarse enough, 8 per wavelength of mode 2, to ignore
+    particle-scale mixing)."""
+    box = np.asarray(box, dtype=np.float64)
+    band = parts.A < np.sqrt(parts.A.min() * parts.A.max())
+    ij = [np.minimum((np.mod(parts.pos[:, d], box[d]) / box[d] * cells).astype(np.int64),
+                     cells - 1) for d in range(2)]
+    k = ij[0] * cells + ij[1]
+    n = np.bincount(k, minlength=cells * cells)
+    nb = np.bincount(k, weights=band, minlength=cells * cells)
+    phase = (nb > 0.5 * n).reshape(cells, cells)
+    changes = np.count_nonzero(phase != np.roll(phase, 1, axis=1), axis=1)
+    return float(np.mean(changes) / 2 - 1)
+
+
 def kh_rollup_plot(results, times, path):
     """results: {label: (outdir, t, amplitude)} -> density maps at `times` (rows: schemes) and
     the amplitudes against time."""

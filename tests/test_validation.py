@@ -150,3 +150,18 @@ def test_run_variant_extends_a_finished_run_and_restarts_on_a_physics_change(tmp
     stamp = first.stat().st_mtime_ns
     run_variant(src, dest, sets | {"hydro.n_ngb": 24, "ics.rho_in": 2.0})
     assert first.stat().st_mtime_ns != stamp
+
+
+def test_overturn_counts_columns_with_an_overturned_interface():
+    from galsph.particles import Particles
+    from galsph.validation import overturn
+    g = (np.arange(64) + 0.5) / 64
+    x, y = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
+    pos = np.column_stack([x, y, np.zeros_like(x)])
+    p = Particles.gas(pos, np.zeros_like(pos), np.ones(len(x)))
+    band = np.abs(y - 0.5) < 0.25
+    wavy = np.abs(y - 0.5 - 0.05 * np.sin(4 * np.pi * x)) < 0.25
+    blob = band | ((x < 0.5) & (y >= 0.8125) & (y < 0.9375))    # a lobe above a gap: S-shape
+    for phase, expect in ((band, 0.0), (wavy, 0.0), (blob, 0.5)):
+        p.A[:] = np.where(phase, 1.0, 10.0)
+        assert overturn(p, [1.0, 1.0, 0.0]) == pytest.approx(expect), expect
