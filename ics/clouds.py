@@ -9,7 +9,7 @@ import numpy as np
 from galsph.config import Key
 from galsph.particles import Particles
 
-from .lattice import block, support_radius
+from .lattice import LATTICES, block, support_radius
 
 _POS = {"min": 0.0, "exclusive_min": True}
 
@@ -22,7 +22,8 @@ BLOB_SCHEMA = {
     "radius": Key("float", 0.1, **_POS),
     "centre": Key("floats", [0.5, 0.5, 0.5], length=(3,)),
     "resolution": Key("int", 32, min=4, max=100000, help="ambient lattice cells per unit length"),
-    "lattice": Key("str", "bcc", choices=("cubic", "bcc")),
+    "lattice": Key("str", "bcc", choices=LATTICES,
+                   help="glass: one particle per cell of the resolution (bcc: two)"),
 }
 
 
