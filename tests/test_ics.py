@@ -89,3 +89,15 @@ def test_tiled_glass_fills_a_region_at_the_mean_spacing():
     assert np.all((pts[:, :2] >= lo[:2]) & (pts[:, :2] < hi[:2])) and np.all(pts[:, 2] == 0)
     assert len(pts) == pytest.approx(0.8 * 0.5 * 50 ** 2, rel=0.02)
     assert vol * len(pts) == pytest.approx(0.4)
+
+
+def test_glass_relaxation_in_3d():
+    from scipy.spatial import cKDTree
+    from galsph.ics.glass import relax
+    side = 8
+    pos = np.zeros((side ** 3, 3))
+    pos[:] = np.random.default_rng(2).random((side ** 3, 3))
+    out, history = relax(pos, np.ones(3), 3)
+    assert history[-1] < 0.01 < 0.2 < history[0]
+    d = cKDTree(out, boxsize=1.0).query(out, 2)[0][:, 1] * side
+    assert d.min() > 0.6 and np.all((out >= 0) & (out < 1))
