@@ -59,6 +59,9 @@ def main(argv=None) -> int:
                    help="smoke: tiny resolutions (seconds); default: the README table")
     v.add_argument("--out", type=Path, default=Path("validation"), help="directory for the runs and PNGs")
     v.add_argument("--rerun", action="store_true", help="rerun variants that are already complete")
+    v.add_argument("--status", action="store_true",
+                   help="list the variants: complete, the time of their newest checkpoint, or not "
+                        "run (runs nothing)")
     i = sub.add_parser("ics", help="write the initial conditions of RUNDIR only")
     i.add_argument("rundir", type=Path)
     i.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
@@ -111,7 +114,10 @@ def _run(args):
 
 def _validate(args):
     from .io.atomic import atomic_text
-    from .validate import Interrupted, collected_table, table, validate
+    from .validate import Interrupted, collected_table, status, table, validate
+    if args.status:
+        print("\n".join(status(args.names, args.level, args.out)))
+        return 0
     try:
         rows = validate(args.names, level=args.level, out=args.out, rerun=args.rerun,
                         echo=lambda m: sys.stderr.write(m + "\n"))

@@ -424,24 +424,50 @@ def run_variant(src: Path, dest: Path, overrides: dict, rerun=False) -> Path:
     return dest
 
 
-def validate(names=None, level="default", out="validation", rerun=False, echo=print):
-    """Run the named problems (all by default); returns the table rows."""
-    out = Path(out)
+def _variants(names, level, out):
+    """(name, problem, {label: (run directory, overrides)}) of the named problems."""
     names = list(names or PROBLEMS)
     unknown = [n for n in names if n not in PROBLEMS]
     if unknown:
         raise ValueError(f"unknown validation problem {unknown[0]!r}: must be one of "
                          + ", ".join(PROBLEMS))
-    rows = []
     for name in names:
         prob = PROBLEMS[name]
         variants = _smoke_variants(name, prob) if level == "smoke" else prob.variants
+        yield name, prob, {label: (Path(out) / name / label.replace(" ", "_").replace("/", "-"),
+                                   dict(sets) | prob.levels.get(level, {}))
+                           for label, sets in variants.items()}
+
+
+def status(names=None, level="default", out="validation") -> list[str]:
+    """One line per variant: complete, its newest checkpoint (where the next `galsph validate`
+    continues it; a variant running now shows its last one), or not run."""
+    from .io import checkpoint as ckpt
+    lines = []
+    for name, _, variants in _variants(names, level, out):
+        for label, (dest, _) in variants.items():
+            found = ckpt.checkpoints(dest / "output" / "restart")
+            if not found:
+                state = "not run"
+            else:
+                meta = ckpt.read_meta(found[0])
+                t, t_end = meta["integrator"]["t"], meta["config"]["simulation"]["t_end"]
+                state = (f"complete (t = {t:g})" if t >= t_end else
+                         f"checkpoint at t = {t:g} of {t_end:g} (step "
+                         f"{meta['integrator']['step_count']})")
+            lines.append(f"{name:14s} {label:26s} {state:44s} {dest}")
+    return lines
+
+
+def validate(names=None, level="default", out="validation", rerun=False, echo=print):
+    """Run the named problems (all by default); returns the table rows."""
+    out = Path(out)
+    rows = []
+    for name, prob, variants in _variants(names, level, out):
         dirs = {}
-        for label, sets in variants.items():
-            dest = out / name / label.replace(" ", "_").replace("/", "-")
+        for label, (dest, sets) in variants.items():
             echo(f"galsph validate: {name}: {label}")
-            dirs[label] = run_variant(RUNS / prob.rundir, dest,
-                                      dict(sets) | prob.levels.get(level, {}), rerun)
+            dirs[label] = run_variant(RUNS / prob.rundir, dest, sets, rerun)
         got = prob.report(prob, dirs, out, level)
         atomic_text(out / name / f"rows_{level}.json",
                     json.dumps([[r.cells(), None if r.ok is None else bool(r.ok)]

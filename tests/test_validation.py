@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from galsph import cli
-from galsph.validate import PROBLEMS, validate
+from galsph.validate import PROBLEMS, _smoke_variants, validate
 
 
 @pytest.fixture(scope="module")
@@ -165,3 +165,13 @@ def test_overturn_counts_columns_with_an_overturned_interface():
     for phase, expect in ((band, 0.0), (wavy, 0.0), (blob, 0.5)):
         p.A[:] = np.where(phase, 1.0, 10.0)
         assert overturn(p, [1.0, 1.0, 0.0]) == pytest.approx(expect), expect
+
+
+def test_validate_status_lists_every_variant(rows, capsys):
+    out = rows[-1]
+    assert cli.main(["validate", "--status", "--level", "smoke", "--out", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == sum(len(_smoke_variants(n, p)) for n, p in PROBLEMS.items())
+    assert all("complete" in ln for ln in lines), lines
+    assert cli.main(["validate", "square", "--status", "--out", str(out / "none")]) == 0
+    assert all("not run" in ln for ln in capsys.readouterr().out.splitlines())
