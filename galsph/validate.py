@@ -55,6 +55,13 @@ def _last(rundir):
 
 
 # -- reports ------------------------------------------------------------------------------------
+def _used(rundir):
+    """The resolved config a variant ran with (its output/used_parameters.toml)."""
+    import tomllib
+    with open(Path(rundir) / "output" / "used_parameters.toml", "rb") as f:
+        return tomllib.load(f)
+
+
 def _near(rundir, t):
     """The snapshot of a run whose time is nearest to t."""
     return min(V.snapshots(Path(rundir) / "output"), key=lambda x: abs(x[0] - t))[1]
@@ -214,12 +221,13 @@ def report_kh_rollup(prob, dirs, out, level):
                         f"ratio at the end {ratio:.1f}" if crit else "", None,
                         {"psph": ap, "density": ad, "t": tp, "ratio": ratio}))
         over = {}
+        res = _used(dirs["P-SPH" + suffix])["ics"]["resolution"]
         for scheme in ("P-SPH", "density SPH"):
             p, h = read_snapshot(_last(dirs[scheme + suffix]))
-            over[scheme] = V.overturn(p, h["BoxSizeXYZ"])
+            over[scheme] = V.overturn(p, h["BoxSizeXYZ"], cells=max(8, res // 4))
         rolled = over["P-SPH"] >= 0.25 and over["density SPH"] < 0.25
-        rows.append(Row(name, f"roll-up: fraction of columns with an overturned interface at "
-                        f"t = {tp[-1]:g}{at}", f"{over['P-SPH']:.2f}", f"{over['density SPH']:.2f}",
+        rows.append(Row(name, f"roll-up: fraction of columns (4 spacings wide) with an "
+                        f"overturned interface at t = {tp[-1]:g}{at}", f"{over['P-SPH']:.2f}", f"{over['density SPH']:.2f}",
                         "P-SPH rolls up (>= 0.25), density SPH does not (< 0.25)" if crit
                         else "", bool(rolled) if crit and level != "smoke" else None, over))
         if name == "kh_mcnally":

@@ -468,11 +468,12 @@ def mode_series(outdir, mode):
 
 def overturn(parts, box, cells=16):
     """Roll-up of the two shear layers: the band's gas (entropy below the geometric mean of the
-    two phases') as a fraction on a cells x cells grid, thresholded at 1/2; the number of phase
-    changes along each column, minus the 2 of two single-valued interfaces, halved and averaged
-    over the columns -- the fraction of columns where an interface is overturned (0 for flat
-    or wavy interfaces; cells coarse enough, 8 per wavelength of mode 2, to ignore
-    particle-scale mixing)."""
+    two phases') as a fraction f on a cells x cells grid; along each column, upwards from its
+    lowest f, the phase changes with hysteresis (into the band at f > 0.7, out of it at f < 0.3,
+    so an interface inside one cell does not flicker), minus the 2 of two single-valued
+    interfaces, halved and averaged over the columns -- the fraction of columns where an
+    interface is overturned (0 for flat or wavy interfaces; cells of several particle spacings
+    ignore particle-scale mixing)."""
     box = np.asarray(box, dtype=np.float64)
     band = parts.A < np.sqrt(parts.A.min() * parts.A.max())
     ij = [np.minimum((np.mod(parts.pos[:, d], box[d]) / box[d] * cells).astype(np.int64),
@@ -480,9 +481,15 @@ def overturn(parts, box, cells=16):
     k = ij[0] * cells + ij[1]
     n = np.bincount(k, minlength=cells * cells)
     nb = np.bincount(k, weights=band, minlength=cells * cells)
-    phase = (nb > 0.5 * n).reshape(cells, cells)
-    changes = np.count_nonzero(phase != np.roll(phase, 1, axis=1), axis=1)
-    return float(np.mean(changes) / 2 - 1)
+    f = (nb / np.maximum(n, 1)).reshape(cells, cells)
+    changes = 0
+    for col in f:
+        inside = False
+        for v in np.roll(col, -int(np.argmin(col))):
+            if inside != (v > 0.7 if not inside else v >= 0.3):
+                inside = not inside
+                changes += 1
+    return float(changes / cells / 2 - 1)
 
 
 def kh_rollup_plot(results, times, path):
