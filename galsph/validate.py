@@ -221,13 +221,14 @@ def report_kh_rollup(prob, dirs, out, level):
                         f"ratio at the end {ratio:.1f}" if crit else "", None,
                         {"psph": ap, "density": ad, "t": tp, "ratio": ratio}))
         over = {}
-        res = _used(dirs["P-SPH" + suffix])["ics"]["resolution"]
+        cells = max(8, _used(dirs["P-SPH" + suffix])["ics"]["resolution"] // 4)
         for scheme in ("P-SPH", "density SPH"):
             p, h = read_snapshot(_last(dirs[scheme + suffix]))
-            over[scheme] = V.overturn(p, h["BoxSizeXYZ"], cells=max(8, res // 4))
+            over[scheme] = V.overturn(p, h["BoxSizeXYZ"], cells=cells)
         rolled = over["P-SPH"] >= 0.25 and over["density SPH"] < 0.25
         rows.append(Row(name, f"roll-up: fraction of columns (4 spacings wide) with an "
-                        f"overturned interface at t = {tp[-1]:g}{at}", f"{over['P-SPH']:.2f}", f"{over['density SPH']:.2f}",
+                        f"overturned interface at t = {tp[-1]:g}{at}",
+                        f"{over['P-SPH']:.2f}", f"{over['density SPH']:.2f}",
                         "P-SPH rolls up (>= 0.25), density SPH does not (< 0.25)" if crit
                         else "", bool(rolled) if crit and level != "smoke" else None, over))
         if name == "kh_mcnally":

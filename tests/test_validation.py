@@ -175,3 +175,15 @@ def test_validate_status_lists_every_variant(rows, capsys):
     assert all("complete" in ln for ln in lines), lines
     assert cli.main(["validate", "square", "--status", "--out", str(out / "none")]) == 0
     assert all("not run" in ln for ln in capsys.readouterr().out.splitlines())
+
+
+def test_kh_rollup_report_gives_rows_per_resolution(rows, tmp_path):
+    """Variants "P-SPH N" / "density SPH N" beside the default pair: one set of rows each."""
+    from galsph.validate import report_kh_rollup
+    out = rows[-1]
+    d = {"P-SPH": out / "kh_contrast10" / "P-SPH",
+         "density SPH": out / "kh_contrast10" / "density_SPH"}
+    dirs = d | {k + " 16": v for k, v in d.items()}
+    got = report_kh_rollup(PROBLEMS["kh_contrast10"], dirs, tmp_path, "smoke")
+    assert len(got) == 4 and sum("(16^2)" in r.metric for r in got) == 2
+    assert got[0].data["ratio"] == got[2].data["ratio"]
