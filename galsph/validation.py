@@ -50,6 +50,12 @@ def interface_particles(parts, box):
     return edge
 
 
+def low_entropy_phase(parts):
+    """The particles of the denser (lower-entropy) phase of a two-phase set-up in pressure
+    equilibrium: entropy below the geometric mean of the extremes."""
+    return parts.A < np.sqrt(parts.A.min() * parts.A.max())
+
+
 def corner_fill(parts, box, half=0.25, corner=0.05):
     """The square's shape: the square's gas (entropy below the geometric mean of the two
     phases') in the four corner squares of side `corner` inside the initial square (centre of
@@ -57,7 +63,7 @@ def corner_fill(parts, box, half=0.25, corner=0.05):
     1 for a square (exactly: the value of the ICs), 0 for the disc surface tension makes."""
     box = np.asarray(box, dtype=np.float64)
     d = np.abs(np.mod(parts.pos[:, :2], box[:2]) / box[:2] - 0.5)
-    inner = parts.A < np.sqrt(parts.A.min() * parts.A.max())
+    inner = low_entropy_phase(parts)
     in_corner = np.all((d > half - corner) & (d < half), axis=1)
     per_area = np.count_nonzero(inner) / (2 * half) ** 2
     return float(np.count_nonzero(inner & in_corner) / (per_area * 4 * corner ** 2))
@@ -475,7 +481,7 @@ def overturn(parts, box, cells=16):
     interface is overturned (0 for flat or wavy interfaces; cells of several particle spacings
     ignore particle-scale mixing)."""
     box = np.asarray(box, dtype=np.float64)
-    band = parts.A < np.sqrt(parts.A.min() * parts.A.max())
+    band = low_entropy_phase(parts)
     ij = [np.minimum((np.mod(parts.pos[:, d], box[d]) / box[d] * cells).astype(np.int64),
                      cells - 1) for d in range(2)]
     k = ij[0] * cells + ij[1]

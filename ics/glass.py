@@ -102,7 +102,6 @@ def tiled(lo, hi, spacing, dim):
     shifts = np.stack(np.meshgrid(*[np.arange(r) for r in reps], indexing="ij"),
                       axis=-1).reshape(-1, 3)
     pts = (t[None, :, :] + shifts[:, None, :]).reshape(-1, 3) * size
-    pts[:, dim:] = 0.0
     pts[:, :dim] += lo[:dim]
     inside = np.all((pts[:, :dim] >= lo[:dim]) & (pts[:, :dim] < hi[:dim]), axis=1)
     pts = pts[inside]
