@@ -59,6 +59,9 @@ def main(argv=None) -> int:
                    help="smoke: tiny resolutions (seconds); default: the README table")
     v.add_argument("--out", type=Path, default=Path("validation"), help="directory for the runs and PNGs")
     v.add_argument("--rerun", action="store_true", help="rerun variants that are already complete")
+    v.add_argument("--variant", action="append", default=[], metavar="LABEL",
+                   help="run only this variant (repeatable; labels as --status lists them); the "
+                        "problem is reported once all its variants are complete")
     v.add_argument("--status", action="store_true",
                    help="list the variants: complete, the time of their newest checkpoint, or not "
                         "run (runs nothing)")
@@ -120,11 +123,12 @@ def _validate(args):
         return 0
     try:
         rows = validate(args.names, level=args.level, out=args.out, rerun=args.rerun,
-                        echo=lambda m: sys.stderr.write(m + "\n"))
+                        echo=lambda m: sys.stderr.write(m + "\n"), only=args.variant)
     except Interrupted as exc:
         sys.stderr.write(f"galsph: {exc}\n")
         return 3
-    print(table(rows))
+    if rows:
+        print(table(rows))
     atomic_text(args.out / f"table_{args.level}.md", collected_table(args.out, args.level) + "\n")
     sys.stderr.write(f"galsph: every problem validated so far: {args.out}/table_{args.level}.md\n")
     return 0 if all(r.ok is not False for r in rows) else 1

@@ -352,7 +352,10 @@ PROBLEMS = {
     "kh_contrast10": Problem("kh_contrast10", {"P-SPH": {}, "density SPH": DENSITY,
                                                "P-SPH 128": {"ics.resolution": 128},
                                                "density SPH 128": DENSITY |
-                                               {"ics.resolution": 128}},
+                                               {"ics.resolution": 128},
+                                               "P-SPH 256": {"ics.resolution": 256},
+                                               "density SPH 256": DENSITY |
+                                               {"ics.resolution": 256}},
                              report_kh_rollup,
                              {"smoke": {"ics.resolution": 16, "simulation.t_end": 0.5,
                                         "output.interval": 0.25}}),
@@ -448,41 +451,72 @@ def _variants(names, level, out):
                            for label, sets in variants.items()}
 
 
+def _progress(dest: Path):
+    """(t, t_end, step) of a variant's newest checkpoint, None if it has none."""
+    from .io import checkpoint as ckpt
+    found = ckpt.checkpoints(dest / "output" / "restart")
+    if not found:
+        return None
+    meta = ckpt.read_meta(found[0])
+    return (meta["integrator"]["t"], meta["config"]["simulation"]["t_end"],
+            meta["integrator"]["step_count"])
+
+
 def status(names=None, level="default", out="validation") -> list[str]:
     """One line per variant: complete, its newest checkpoint (where the next `galsph validate`
     continues it; a variant running now shows its last one), or not run."""
-    from .io import checkpoint as ckpt
     lines = []
     for name, _, variants in _variants(names, level, out):
         for label, (dest, _) in variants.items():
-            found = ckpt.checkpoints(dest / "output" / "restart")
-            if not found:
+            got = _progress(dest)
+            if got is None:
                 state = "not run"
             else:
-                meta = ckpt.read_meta(found[0])
-                t, t_end = meta["integrator"]["t"], meta["config"]["simulation"]["t_end"]
+                t, t_end, step = got
                 state = (f"complete (t = {t:g})" if t >= t_end else
-                         f"checkpoint at t = {t:g} of {t_end:g} (step "
-                         f"{meta['integrator']['step_count']})")
+                         f"checkpoint at t = {t:g} of {t_end:g} (step {step})")
             lines.append(f"{name:14s} {label:26s} {state:44s} {dest}")
     return lines
 
 
-def validate(names=None, level="default", out="validation", rerun=False, echo=print):
-    """Run the named problems (all by default); returns the table rows."""
+def validate(names=None, level="default", out="validation", rerun=False, echo=print,
+             only=()):
+    """Run the named problems (all by default); returns the table rows.  `only`: run just these
+    variants (e.g. two long ones side by side, one per process); a problem is reported once
+    every variant of it is complete."""
     out = Path(out)
     rows = []
-    for name, prob, variants in _variants(names, level, out):
+    chosen = list(_variants(names, level, out))
+    labels = {lb for _, _, variants in chosen for lb in variants}
+    unknown = [lb for lb in only if lb not in labels]
+    if unknown:
+        raise ValueError(f"--variant {unknown[0]!r}: not a variant of " + ", ".join(
+            n for n, _, _ in chosen) + "; the variants: " + ", ".join(sorted(labels)))
+    for name, prob, variants in chosen:
         dirs = {}
         for label, (dest, sets) in variants.items():
+            if only and label not in only:
+                continue
             echo(f"galsph validate: {name}: {label}")
             dirs[label] = run_variant(RUNS / prob.rundir, dest, sets, rerun)
+        waiting = [lb for lb, (dest, _) in variants.items()
+                   if lb not in dirs and not _complete(dest)]
+        if waiting:
+            echo(f"galsph validate: {name}: reported once these are complete: "
+                 + ", ".join(waiting))
+            continue
+        dirs = {lb: dest for lb, (dest, _) in variants.items()}
         got = prob.report(prob, dirs, out, level)
         atomic_text(out / name / f"rows_{level}.json",
                     json.dumps([[r.cells(), None if r.ok is None else bool(r.ok)]
                                 for r in got], indent=1))
         rows += got
     return rows
+
+
+def _complete(dest: Path) -> bool:
+    got = _progress(dest)
+    return got is not None and got[0] >= got[1]
 
 
 def collected_table(out, level) -> str:

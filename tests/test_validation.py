@@ -122,6 +122,25 @@ def test_validate_cli_reuses_complete_runs_and_collects_every_problem(rows, caps
     assert list(dict.fromkeys(problems)) == list(PROBLEMS)
 
 
+def test_validate_one_variant_reports_only_when_the_problem_is_complete(rows, tmp_path, capsys):
+    """--variant runs just that variant; the problem's rows wait for the others; an unknown
+    label is a one-line error listing the variants."""
+    out = tmp_path / "v"
+    assert cli.main(["validate", "galilean", "--level", "smoke", "--out", str(out),
+                     "--variant", "P-SPH"]) == 0
+    err = capsys.readouterr().err
+    assert "reported once these are complete: density SPH, P-SPH boosted" in err
+    assert not (out / "galilean" / "rows_smoke.json").exists()
+    assert (out / "galilean" / "P-SPH" / "output" / "snapshot_000.hdf5").exists()
+    assert not (out / "galilean" / "density_SPH").exists()
+    assert cli.main(["validate", "square", "--level", "smoke", "--out", str(rows[-1]),
+                     "--variant", "density SPH"]) == 0       # the others are complete: reported
+    assert "| square |" in capsys.readouterr().out
+    assert cli.main(["validate", "square", "--level", "smoke", "--variant", "P-SPH 512"]) == 2
+    err = capsys.readouterr().err
+    assert "--variant 'P-SPH 512'" in err and "density SPH + conductivity" in err
+
+
 def test_run_variant_extends_a_finished_run_and_restarts_on_a_physics_change(tmp_path):
     """A later t_end continues the finished variant from its end checkpoint (its first snapshot
     untouched, the result equal to a run made in one go); a changed physics setting or IC starts
