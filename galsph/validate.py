@@ -245,19 +245,18 @@ def report_blob(prob, dirs, out, level):
     ics, gamma = V.problem_config(RUNS / prob.rundir)
     res = {}
     for label, d in dirs.items():
-        t, f = V.blob_series(Path(d) / "output", ics, gamma)
-        p, h = read_snapshot(_last(d))
-        res[label] = (t, f, p, h)
-    V.blob_plot(res, out / "blob.png")
-    def at(t, f, x):
-        return float(np.interp(x, t, f))
+        res[label] = (*V.blob_series(Path(d) / "output", ics, gamma), Path(d) / "output")
     tp = res["P-SPH"][0]
     marks = [x for x in (1.0, 2.0, 4.0) if x <= tp[-1] + 1e-9] or [float(tp[-1])]
+    V.blob_plot(res, out / "blob.png", marks)
+
+    def at(t, f, x):
+        return float(np.interp(x, t, f))
     rows = []
     for suffix in ("", " + conductivity"):
         if "P-SPH" + suffix not in res:
             continue
-        (tp, fp, _, _), (td, fd, _, _) = res["P-SPH" + suffix], res["density SPH" + suffix]
+        (tp, fp, _), (td, fd, _) = res["P-SPH" + suffix], res["density SPH" + suffix]
         rows.append(Row("blob", "surviving cloud mass fraction" + (
                         f" (alpha_C = {COND['hydro.conductivity']})" if suffix else "") +
                         " at t/tau_KH = " + ", ".join(f"{x:.3g}" for x in marks),

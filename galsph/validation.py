@@ -573,29 +573,36 @@ def blob_series(outdir, ics, gamma):
     return np.array(t), np.array(m) / m[0]
 
 
-def blob_plot(results, path):
-    """results: {label: (t/tau_KH, fraction, last parts, header)} -> surviving fraction and
-    slices."""
+def blob_plot(results, path, marks=(1.0, 2.0, 4.0)):
+    """results: {label: (t/tau_KH, fraction, outdir)} -> density slices at the snapshots nearest
+    t/tau_KH = marks (rows: variants) and the surviving fraction against t/tau_KH."""
     plt = _pyplot()
     n = len(results)
-    fig, ax = plt.subplots(1, n + 1, figsize=(5.2 * (n + 1), 3.6),
-                           gridspec_kw={"width_ratios": [2] * n + [1.6]})
-    for i, (label, (t, f, p, h)) in enumerate(results.items()):
-        c = COLOURS[i % len(COLOURS)]
-        ax[-1].plot(t, f, "o-", ms=3, color=c, label=label)
-        box = np.asarray(h["BoxSizeXYZ"])
-        sl = np.abs(np.mod(p.pos[:, 2], box[2]) - 0.5 * box[2]) < 0.03 * box[2]
-        ax[i].scatter(np.mod(p.pos[sl, 0], box[0]), np.mod(p.pos[sl, 1], box[1]),
-                      c=np.log10(p.rho[sl]), s=2, cmap="magma", vmin=-0.3, vmax=1.2, lw=0)
-        ax[i].set_aspect("equal")
-        ax[i].set_xlim(0, box[0])
-        ax[i].set_ylim(0, box[1])
-        ax[i].set_title(f"{label}: log rho, slice |z - L/2| < 0.03 L, t = {h['Time']:.3g}",
-                        fontsize=8)
-    ax[-1].set_xlabel("t / tau_KH")
-    ax[-1].set_ylabel("surviving cloud mass fraction")
-    ax[-1].set_ylim(0, 1.1)
-    ax[-1].legend(fontsize=8)
+    fig = plt.figure(figsize=(4.4 * len(marks) + 4.4, 1.45 * n + 0.9))
+    gs = fig.add_gridspec(n, len(marks) + 1, width_ratios=[1] * len(marks) + [0.9])
+    ax_f = fig.add_subplot(gs[:, -1])
+    for row, (label, (t, f, outdir)) in enumerate(results.items()):
+        ax_f.plot(t, f, "o-", ms=3, color=COLOURS[row % len(COLOURS)], label=label)
+        snaps = snapshots(outdir)
+        for col, mark in enumerate(marks):
+            k = int(np.argmin(np.abs(t - mark)))
+            p, h = read_snapshot(snaps[k][1])
+            box = np.asarray(h["BoxSizeXYZ"])
+            sl = np.abs(np.mod(p.pos[:, 2], box[2]) - 0.5 * box[2]) < 0.03 * box[2]
+            a = fig.add_subplot(gs[row, col])
+            a.scatter(np.mod(p.pos[sl, 0], box[0]), np.mod(p.pos[sl, 1], box[1]),
+                      c=np.log10(p.rho[sl]), s=1.5, cmap="magma", vmin=-0.3, vmax=1.2, lw=0)
+            a.set_aspect("equal")
+            a.set_xlim(0, box[0])
+            a.set_ylim(0, box[1])
+            a.set_xticks([])
+            a.set_yticks([])
+            a.set_title(f"{label}, t = {t[k]:.2f} tau_KH", fontsize=8)
+    ax_f.set_xlabel("t / tau_KH")
+    ax_f.set_ylabel("surviving cloud mass fraction")
+    ax_f.set_ylim(0, 1.1)
+    ax_f.legend(fontsize=8)
+    fig.suptitle("log rho in the slice |z - L/2| < 0.03 L (-0.3 to 1.2)", fontsize=9)
     _finish(plt, fig, path, 90)
 
 
@@ -604,8 +611,7 @@ def blob_report(rundir, png="blob.png"):
     results = {}
     for label, d in _outputs(rundir).items():
         t, f = blob_series(d, ics, gamma)
-        p, h = read_snapshot(snapshots(d)[-1][1])
-        results[label] = (t, f, p, h)
+        results[label] = (t, f, d)
         print(f"{label}: surviving cloud fraction " + ", ".join(f"{x:.2f} (t = {y:.2f} tau_KH)"
                                                                for y, x in zip(t, f)))
     blob_plot(results, Path(rundir) / png)
