@@ -7,13 +7,17 @@ run-directory scripts (`runs/<name>/analyse.py`) call the `*_report` functions.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 from scipy.spatial import cKDTree
 
 from .analysis import COLOURS, _pyplot
 from .io.snapshot import read_snapshot
+from .kernels import KERNELS, w_and_dw
+from .kernels import sigma as kernel_sigma
 
 SCHEME_LABEL = {"pressure-entropy": "P-SPH", "density-entropy": "density SPH"}
 
@@ -618,20 +622,53 @@ def blob_report(rundir, png="blob.png"):
 
 
 # -- driven turbulence ------------------------------------------------------------------------------
+@njit(cache=True)
+def sph_grid(pos, vol, val, h, L, n, kernel, sigma):
+    """f(x_g) = sum_j V_j f_j W(x_g - x_j, H_j) / sum_j V_j W(x_g - x_j, H_j) (Shepard-normalised
+    SPH interpolation) at the points (g + 1/2) L/n of the periodic n^3 mesh; V_j = m_j/rho_j.
+    Serial: no write races, a fixed summation order."""
+    num = np.zeros((n, n, n, val.shape[1]))
+    den = np.zeros((n, n, n))
+    dx = L / n
+    for j in range(pos.shape[0]):
+        H = h[j]
+        norm = vol[j] * sigma / H ** 3
+        lo = np.empty(3, np.int64)
+        for d in range(3):
+            lo[d] = int(math.floor((pos[j, d] - H) / dx - 0.5))
+        m = int(math.ceil(2.0 * H / dx)) + 2
+        for a in range(m):
+            ddx = (lo[0] + a + 0.5) * dx - pos[j, 0]
+            for b in range(m):
+                ddy = (lo[1] + b + 0.5) * dx - pos[j, 1]
+                for c in range(m):
+                    ddz = (lo[2] + c + 0.5) * dx - pos[j, 2]
+                    q = math.sqrt(ddx * ddx + ddy * ddy + ddz * ddz) / H
+                    if q >= 1.0:
+                        continue
+                    w = norm * w_and_dw(q, kernel, 3)[0]
+                    ia, ib, ic = (lo[0] + a) % n, (lo[1] + b) % n, (lo[2] + c) % n
+                    den[ia, ib, ic] += w
+                    for k in range(val.shape[1]):
+                        num[ia, ib, ic, k] += w * val[j, k]
+    for ia in range(n):
+        for ib in range(n):
+            for ic in range(n):
+                d = den[ia, ib, ic]
+                for k in range(val.shape[1]):
+                    num[ia, ib, ic, k] = num[ia, ib, ic, k] / d if d > 0.0 else 0.0
+    return num
+
+
 def velocity_power_spectrum(parts, L, n_grid):
-    """E(k) of the mass-weighted velocity field on an n_grid^3 CIC mesh of the periodic cube of
-    side L: E(k) dk = 1/2 sum over the shell of |v_k|^2, k in units of 2 pi / L (integers),
-    normalised so that sum_k E(k) = 1/2 <v^2>."""
-    from galsph.pm import cic_deposit
-    m = parts.mass
+    """E(k) of the SPH-interpolated velocity field (sph_grid, cubic spline with each particle's
+    H) on the n_grid^3 periodic mesh of the cube of side L: E(k) dk = 1/2 sum over the shell of
+    |v_k|^2, k in units of 2 pi / L (integers), normalised so that sum_k E(k) = 1/2 <v^2>.  (A
+    CIC mesh finer than the particles samples noise: its E(k) rises as k^2 at high k.)"""
     pos = np.ascontiguousarray(np.mod(parts.pos, L))
-    rho = cic_deposit(pos, m, n_grid, L)
-    v_hat = []
-    for d in range(3):
-        mv = cic_deposit(pos, np.ascontiguousarray(m * parts.vel[:, d]), n_grid, L)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            v = np.where(rho > 0, mv / rho, 0.0)
-        v_hat.append(np.fft.rfftn(v) / v.size)
+    v = sph_grid(pos, parts.mass / parts.rho, np.ascontiguousarray(parts.vel), parts.h, L,
+                 n_grid, KERNELS["cubic"], kernel_sigma(KERNELS["cubic"], 3))
+    v_hat = [np.fft.rfftn(v[..., d]) / v[..., d].size for d in range(3)]
     k1 = np.fft.fftfreq(n_grid, 1.0 / n_grid)
     kz = np.fft.rfftfreq(n_grid, 1.0 / n_grid)
     kk = np.sqrt(k1[:, None, None] ** 2 + k1[None, :, None] ** 2 + kz[None, None, :] ** 2)

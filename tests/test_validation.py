@@ -206,3 +206,29 @@ def test_kh_rollup_report_gives_rows_per_resolution(rows, tmp_path):
     got = report_kh_rollup(PROBLEMS["kh_contrast10"], dirs, tmp_path, "smoke")
     assert len(got) == 4 and sum("(16^2)" in r.metric for r in got) == 2
     assert got[0].data["ratio"] == got[2].data["ratio"]
+
+
+def test_velocity_power_spectrum_of_one_mode():
+    """A shear wave v_y = 0.3 sin(2 pi n x) on a lattice: all power in shell n, and its total
+    1/2 <v^2> less the kernel-interpolation window (a few % at n = 1 for H = 2.2 spacings);
+    the Shepard-normalised interpolation returns a constant field exactly."""
+    from galsph.kernels import KERNELS
+    from galsph.kernels import sigma as kernel_sigma
+    from galsph.particles import Particles
+    from galsph.validation import sph_grid, velocity_power_spectrum
+    m = 16
+    g = (np.arange(m) + 0.5) / m
+    pos = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    n = len(pos)
+    h = np.full(n, 2.2 / m)
+    ones = sph_grid(pos, np.full(n, 1.0 / n), np.full((n, 1), 0.7), h, 1.0, 24,
+                    KERNELS["cubic"], kernel_sigma(KERNELS["cubic"], 3))
+    np.testing.assert_allclose(ones, 0.7, rtol=1e-12)
+    for mode, window in ((1, (0.9, 0.99)), (2, (0.7, 0.9))):
+        vel = np.zeros_like(pos)
+        vel[:, 1] = 0.3 * np.sin(2 * np.pi * mode * pos[:, 0])
+        p = Particles.gas(pos, vel, np.full(n, 1.0 / n), h=h)
+        p.rho[:] = 1.0
+        k, E = velocity_power_spectrum(p, 1.0, 32)
+        assert E[mode - 1] / E.sum() > 0.9999 and k[mode - 1] == mode
+        assert window[0] < E.sum() / (0.5 * 0.3 ** 2 / 2) < window[1], E.sum()
