@@ -502,6 +502,19 @@ def overturn(parts, box, cells=16):
     return float(changes / cells / 2 - 1)
 
 
+def _map(ax, p, sel, header, title, **scatter):
+    """log10 rho of the `sel` particles in the x-y plane of the periodic box, without ticks."""
+    box = np.asarray(header["BoxSizeXYZ"])
+    ax.scatter(np.mod(p.pos[sel, 0], box[0]), np.mod(p.pos[sel, 1], box[1]),
+               c=np.log10(p.rho[sel]), cmap="magma", lw=0, **scatter)
+    ax.set_aspect("equal")
+    ax.set_xlim(0, box[0])
+    ax.set_ylim(0, box[1])
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_title(title, fontsize=8)
+
+
 def kh_rollup_plot(results, times, path):
     """results: {label: (outdir, t, amplitude)} -> density maps at `times` (rows: schemes) and
     the amplitudes against time."""
@@ -513,18 +526,10 @@ def kh_rollup_plot(results, times, path):
     for row, (label, (outdir, t, amp)) in enumerate(results.items()):
         snaps = snapshots(outdir)
         for col, tt in enumerate(times):
-            a = fig.add_subplot(gs[row, col])
             time, snap = min(snaps, key=lambda s: abs(s[0] - tt))
             p, h = read_snapshot(snap)
-            box = np.asarray(h["BoxSizeXYZ"])
-            a.scatter(np.mod(p.pos[:, 0], box[0]), np.mod(p.pos[:, 1], box[1]), c=np.log10(p.rho),
-                      s=20000.0 / p.n, cmap="magma", lw=0)
-            a.set_aspect("equal")
-            a.set_xlim(0, box[0])
-            a.set_ylim(0, box[1])
-            a.set_xticks([])
-            a.set_yticks([])
-            a.set_title(f"{label}, t = {time:g}", fontsize=8)
+            _map(fig.add_subplot(gs[row, col]), p, np.ones(p.n, bool), h,
+                 f"{label}, t = {time:g}", s=20000.0 / p.n)
         ax_amp.semilogy(t, amp, "o-", ms=3, color=COLOURS[row % len(COLOURS)], label=label)
     ax_amp.set_xlabel("t")
     ax_amp.set_ylabel("seeded-mode amplitude of v_y")
@@ -593,15 +598,8 @@ def blob_plot(results, path, marks=(1.0, 2.0, 4.0)):
             p, h = read_snapshot(snaps[k][1])
             box = np.asarray(h["BoxSizeXYZ"])
             sl = np.abs(np.mod(p.pos[:, 2], box[2]) - 0.5 * box[2]) < 0.03 * box[2]
-            a = fig.add_subplot(gs[row, col])
-            a.scatter(np.mod(p.pos[sl, 0], box[0]), np.mod(p.pos[sl, 1], box[1]),
-                      c=np.log10(p.rho[sl]), s=1.5, cmap="magma", vmin=-0.3, vmax=1.2, lw=0)
-            a.set_aspect("equal")
-            a.set_xlim(0, box[0])
-            a.set_ylim(0, box[1])
-            a.set_xticks([])
-            a.set_yticks([])
-            a.set_title(f"{label}, t = {t[k]:.2f} tau_KH", fontsize=8)
+            _map(fig.add_subplot(gs[row, col]), p, sl, h, f"{label}, t = {t[k]:.2f} tau_KH",
+                 s=1.5, vmin=-0.3, vmax=1.2)
     ax_f.set_xlabel("t / tau_KH")
     ax_f.set_ylabel("surviving cloud mass fraction")
     ax_f.set_ylim(0, 1.1)
