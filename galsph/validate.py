@@ -275,12 +275,10 @@ def report_turbulence(prob, dirs, out, level):
     t_steady = 0.5 if level == "smoke" else 6.0
     res, rows = {}, []
     for label, d in dirs.items():
-        p, _ = read_snapshot(V.snapshots(Path(d) / "output")[0][1])
-        n_grid = int(round((p.n / 2) ** (1.0 / 3.0))) * 2      # BCC: 2 particles per cell
-        res[label] = V.turbulence_series(Path(d) / "output", n_grid, t_steady)
+        res[label] = V.turbulence_series(Path(d) / "output", t_steady)
     V.turbulence_plot(res, k_fit, out / "turbulence.png")
     vals = {}
-    for label, (t, mach, k, E) in res.items():
+    for label, (t, mach, k, E, _) in res.items():
         comp = E * k ** (5.0 / 3.0)
         ref = np.interp(k_fit[0], k, comp)
         below = np.flatnonzero((k > k_fit[0]) & (comp < 0.5 * ref))

@@ -687,10 +687,11 @@ def spectrum_slope(k, E, k_lo, k_hi):
     return float(np.polyfit(np.log(k[sel]), np.log(E[sel]), 1)[0])
 
 
-def turbulence_series(outdir, n_grid, t_steady):
-    """Mean E(k) over the snapshots with t >= t_steady, and the rms Mach number of each
-    (c = the sound speed of the run, from P_bar and rho_bar)."""
-    spectra, mach, times = [], [], []
+def turbulence_series(outdir, t_steady):
+    """(t, rms Mach of each snapshot, k, mean E(k) over the snapshots with t >= t_steady, their
+    median H).  c is the sound speed of the run, from P_bar and rho_bar; the mesh has about 1.6
+    points per mean particle spacing (H ~ 3.5 mesh cells at N_ngb = 48)."""
+    spectra, mach, times, hs = [], [], [], []
     for t, path in snapshots(outdir):
         p, h = read_snapshot(path)
         L = float(np.asarray(h["BoxSizeXYZ"]).max())
@@ -699,24 +700,28 @@ def turbulence_series(outdir, n_grid, t_steady):
         times.append(t)
         mach.append(float(np.sqrt(np.mean(np.sum(p.vel ** 2, axis=1))) / c))
         if t >= t_steady:
+            n_grid = 2 * int(math.ceil(0.8 * p.n ** (1.0 / 3.0)))
             k, E = velocity_power_spectrum(p, L, n_grid)
             spectra.append(E)
+            hs.append(float(np.median(p.h)) / L)
     if not spectra:
         raise ValueError(f"{outdir}: no snapshot at t >= {t_steady:g}")
-    return np.array(times), np.array(mach), k, np.mean(spectra, axis=0)
+    return np.array(times), np.array(mach), k, np.mean(spectra, axis=0), float(np.median(hs))
 
 
 def turbulence_plot(results, k_fit, path):
-    """results: {label: (t, mach, k, E)} -> compensated spectra k^(5/3) E(k) and Mach(t)."""
+    """results: {label: (t, mach, k, E, H/L)} -> compensated spectra k^(5/3) E(k) (Kolmogorov:
+    flat), the fit range and the kernel scale k = L/(2H), and Mach(t)."""
     plt = _pyplot()
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.3))
-    for i, (label, (t, mach, k, E)) in enumerate(results.items()):
+    for i, (label, (t, mach, k, E, H)) in enumerate(results.items()):
         c = COLOURS[i % len(COLOURS)]
         s = spectrum_slope(k, E, *k_fit)
         ax[0].loglog(k, E * k ** (5.0 / 3.0), "o-", ms=3, color=c,
                      label=f"{label}: slope {s:.2f} (k = {k_fit[0]:g}-{k_fit[1]:g})")
         ax[1].plot(t, mach, "o-", ms=3, color=c, label=label)
     ax[0].axvspan(*k_fit, color="0.9")
+    ax[0].axvline(0.5 / H, color="0.4", ls="--", lw=1, label="kernel diameter 2H")
     ax[0].set_xlabel("k / (2 pi / L)")
     ax[0].set_ylabel("k^(5/3) E(k)")
     ax[0].legend(fontsize=8)
@@ -729,11 +734,9 @@ def turbulence_plot(results, k_fit, path):
 def turbulence_report(rundir, png="turbulence.png", t_steady=6.0, k_fit=(4.0, 8.0)):
     results = {}
     for label, d in _outputs(rundir).items():
-        p, _ = read_snapshot(snapshots(d)[0][1])
-        n_grid = int(round(p.n ** (1.0 / 3.0)))
         t_s = min(t_steady, snapshots(d)[-1][0])
-        results[label] = turbulence_series(d, n_grid, t_s)
-        t, mach, k, E = results[label]
+        results[label] = turbulence_series(d, t_s)
+        t, mach, k, E, _ = results[label]
         print(f"{label}: rms Mach {np.mean(mach[t >= t_s]):.3f} (t >= {t_s:g}), slope "
               f"{spectrum_slope(k, E, *k_fit):.2f} over k = {k_fit[0]:g}-{k_fit[1]:g}")
     turbulence_plot(results, k_fit, Path(rundir) / png)
