@@ -283,7 +283,8 @@ def report_turbulence(prob, dirs, out, level):
         ref = np.interp(k_fit[0], k, comp)
         below = np.flatnonzero((k > k_fit[0]) & (comp < 0.5 * ref))
         vals[label] = (V.spectrum_slope(k, E, *k_fit), float(np.mean(mach[t >= t_steady])),
-                       float(k[below[0]]) if below.size else float("nan"))
+                       float(k[below[0]]) if below.size else float("nan"),
+                       float(k[np.argmax(E)]))
     a, b = vals["P-SPH"], vals["density SPH"]
     rows.append(Row("turbulence", f"E(k) slope over k = {k_fit[0]:g}-{k_fit[1]:g} (t >= "
                     f"{t_steady:g}); rms Mach", f"{a[0]:.2f}; {a[1]:.2f}", f"{b[0]:.2f}; {b[1]:.2f}",

@@ -89,9 +89,10 @@ def test_blob_density_sph_holds_the_cloud_together_longer(rows):
 
 
 def test_driven_turbulence_reaches_a_subsonic_cascade(rows):
-    slope, mach, _ = _rows(rows, "turbulence")[0].data["psph"]
+    slope, mach, _, k_peak = _rows(rows, "turbulence")[0].data["psph"]
     assert 0.15 < mach < 1.0, mach
-    assert -4.0 < slope < -1.0, slope          # energy falls off from the driving scale
+    assert 1 <= k_peak <= 3, k_peak             # the energy sits at the driven wavenumbers
+    assert slope < -1.5, slope                  # and falls off above them (8^3: H ~ L/5)
 
 
 def test_keplerian_ring_keeps_circular_orbits_with_the_switch(rows):
