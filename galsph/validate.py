@@ -246,8 +246,7 @@ def report_blob(prob, dirs, out, level):
     res = {}
     for label, d in dirs.items():
         res[label] = (*V.blob_series(Path(d) / "output", ics, gamma), Path(d) / "output")
-    tp = res["P-SPH"][0]
-    marks = [x for x in (1.0, 2.0, 4.0) if x <= tp[-1] + 1e-9] or [float(tp[-1])]
+    marks = V.blob_marks(res["P-SPH"][0])
     V.blob_plot(res, out / "blob.png", marks)
 
     def at(t, f, x):
@@ -400,25 +399,34 @@ class Interrupted(RuntimeError):
     continues it from its checkpoint."""
 
 
+def _reached(src: Path, dest: Path, sets: dict):
+    """None if dest has no checkpoint that runs/<src> with `sets` may continue (none, or the ICs
+    or physics differ); else whether its newest checkpoint has reached that config's t_end."""
+    from .config import ICS_SECTION, physics_changes, plain
+    from .io import checkpoint as ckpt
+    from .run import configure
+    found = ckpt.checkpoints(dest / "output" / "restart")
+    if not found:
+        return None
+    meta = ckpt.read_meta(found[0])
+    old, new = meta["config"], plain(configure(src, sets).config.as_dict())
+    if old.get(ICS_SECTION) != new.get(ICS_SECTION) or physics_changes(old, new):
+        return None
+    return meta["integrator"]["t"] >= new["simulation"]["t_end"]
+
+
 def run_variant(src: Path, dest: Path, overrides: dict, rerun=False) -> Path:
     """Run runs/<src>/config.toml with overrides in `dest`: skipped when already complete,
     continued from its checkpoint when it was stopped or when the resolved config (runs/<src>
     with the overrides) changed only where a restart may change it (a later t_end, other output
     times), else started afresh.  dest/overrides.txt records the overrides."""
-    from .config import ICS_SECTION, physics_changes, plain
-    from .io import checkpoint as ckpt
-    from .run import Run, configure
+    from .run import Run
     sets = dict(overrides) | {"output.progress": False}
-    found = [] if rerun else ckpt.checkpoints(dest / "output" / "restart")
-    if found:
-        meta = ckpt.read_meta(found[0])
-        old, new = meta["config"], plain(configure(src, sets).config.as_dict())
-        if old.get(ICS_SECTION) != new.get(ICS_SECTION) or physics_changes(old, new):
-            found = []
-    if found:
+    done = None if rerun else _reached(src, dest, sets)
+    if done is not None:
         shutil.copy(src / "config.toml", dest / "config.toml")
         (dest / "overrides.txt").write_text(repr(sorted(overrides.items())) + "\n")
-        if meta["integrator"]["t"] >= new["simulation"]["t_end"]:
+        if done:
             return dest
         out = Run(dest, sets, restart=True).execute()
     else:
@@ -489,7 +497,8 @@ def validate(names=None, level="default", out="validation", rerun=False, echo=pr
     unknown = [lb for lb in only if lb not in labels]
     if unknown:
         raise ValueError(f"--variant {unknown[0]!r}: not a variant of " + ", ".join(
-            n for n, _, _ in chosen) + "; the variants: " + ", ".join(sorted(labels)))
+            n for n, _, _ in chosen) + f" at level {level}; its variants: "
+            + ", ".join(sorted(labels)))
     for name, prob, variants in chosen:
         dirs = {}
         for label, (dest, sets) in variants.items():
@@ -497,8 +506,8 @@ def validate(names=None, level="default", out="validation", rerun=False, echo=pr
                 continue
             echo(f"galsph validate: {name}: {label}")
             dirs[label] = run_variant(RUNS / prob.rundir, dest, sets, rerun)
-        waiting = [lb for lb, (dest, _) in variants.items()
-                   if lb not in dirs and not _complete(dest)]
+        waiting = [lb for lb, (dest, sets) in variants.items() if lb not in dirs and not
+                   _reached(RUNS / prob.rundir, dest, sets)]
         if waiting:
             echo(f"galsph validate: {name}: reported once these are complete: "
                  + ", ".join(waiting))
@@ -510,11 +519,6 @@ def validate(names=None, level="default", out="validation", rerun=False, echo=pr
                                 for r in got], indent=1))
         rows += got
     return rows
-
-
-def _complete(dest: Path) -> bool:
-    got = _progress(dest)
-    return got is not None and got[0] >= got[1]
 
 
 def collected_table(out, level) -> str:

@@ -582,7 +582,12 @@ def blob_series(outdir, ics, gamma):
     return np.array(t), np.array(m) / m[0]
 
 
-def blob_plot(results, path, marks=(1.0, 2.0, 4.0)):
+def blob_marks(t):
+    """The times t/tau_KH = 1, 2, 4 that a run reaching t[-1] has (else its end)."""
+    return [x for x in (1.0, 2.0, 4.0) if x <= t[-1] + 1e-9] or [float(t[-1])]
+
+
+def blob_plot(results, path, marks):
     """results: {label: (t/tau_KH, fraction, outdir)} -> density slices at the snapshots nearest
     t/tau_KH = marks (rows: variants) and the surviving fraction against t/tau_KH."""
     plt = _pyplot()
@@ -616,7 +621,7 @@ def blob_report(rundir, png="blob.png"):
         results[label] = (t, f, d)
         print(f"{label}: surviving cloud fraction " + ", ".join(f"{x:.2f} (t = {y:.2f} tau_KH)"
                                                                for y, x in zip(t, f)))
-    blob_plot(results, Path(rundir) / png)
+    blob_plot(results, Path(rundir) / png, blob_marks(next(iter(results.values()))[0]))
 
 
 # -- driven turbulence ------------------------------------------------------------------------------
@@ -631,21 +636,21 @@ def sph_grid(pos, vol, val, h, L, n, kernel, sigma):
     for j in range(pos.shape[0]):
         H = h[j]
         norm = vol[j] * sigma / H ** 3
-        lo = np.empty(3, np.int64)
-        for d in range(3):
-            lo[d] = int(math.floor((pos[j, d] - H) / dx - 0.5))
+        lx = int(math.floor((pos[j, 0] - H) / dx - 0.5))
+        ly = int(math.floor((pos[j, 1] - H) / dx - 0.5))
+        lz = int(math.floor((pos[j, 2] - H) / dx - 0.5))
         m = int(math.ceil(2.0 * H / dx)) + 2
         for a in range(m):
-            ddx = (lo[0] + a + 0.5) * dx - pos[j, 0]
+            ddx = (lx + a + 0.5) * dx - pos[j, 0]
             for b in range(m):
-                ddy = (lo[1] + b + 0.5) * dx - pos[j, 1]
+                ddy = (ly + b + 0.5) * dx - pos[j, 1]
                 for c in range(m):
-                    ddz = (lo[2] + c + 0.5) * dx - pos[j, 2]
+                    ddz = (lz + c + 0.5) * dx - pos[j, 2]
                     q = math.sqrt(ddx * ddx + ddy * ddy + ddz * ddz) / H
                     if q >= 1.0:
                         continue
                     w = norm * w_and_dw(q, kernel, 3)[0]
-                    ia, ib, ic = (lo[0] + a) % n, (lo[1] + b) % n, (lo[2] + c) % n
+                    ia, ib, ic = (lx + a) % n, (ly + b) % n, (lz + c) % n
                     den[ia, ib, ic] += w
                     for k in range(val.shape[1]):
                         num[ia, ib, ic, k] += w * val[j, k]
@@ -689,9 +694,11 @@ def spectrum_slope(k, E, k_lo, k_hi):
 
 def turbulence_series(outdir, t_steady):
     """(t, rms Mach of each snapshot, k, mean E(k) over the snapshots with t >= t_steady, their
-    median H).  c is the sound speed of the run, from P_bar and rho_bar; the mesh has about 1.6
-    points per mean particle spacing (H ~ 3.5 mesh cells at N_ngb = 48)."""
+    median H).  c is the sound speed of the run, from P_bar and rho_bar; E(k) from the
+    cubic-spline interpolation of v (velocity_power_spectrum) on a mesh of about 1.6 points per
+    mean particle spacing (H ~ 3.5 mesh cells at N_ngb = 48), sized at the first steady one."""
     spectra, mach, times, hs = [], [], [], []
+    n_grid = None
     for t, path in snapshots(outdir):
         p, h = read_snapshot(path)
         L = float(np.asarray(h["BoxSizeXYZ"]).max())
@@ -700,7 +707,7 @@ def turbulence_series(outdir, t_steady):
         times.append(t)
         mach.append(float(np.sqrt(np.mean(np.sum(p.vel ** 2, axis=1))) / c))
         if t >= t_steady:
-            n_grid = 2 * int(math.ceil(0.8 * p.n ** (1.0 / 3.0)))
+            n_grid = n_grid or 2 * int(math.ceil(0.8 * p.n ** (1.0 / 3.0)))
             k, E = velocity_power_spectrum(p, L, n_grid)
             spectra.append(E)
             hs.append(float(np.median(p.h)) / L)
