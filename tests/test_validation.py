@@ -147,7 +147,7 @@ def test_run_variant_extends_a_finished_run_and_restarts_on_a_physics_change(tmp
     untouched, the result equal to a run made in one go); a changed physics setting or IC starts
     it afresh."""
     from galsph.io.snapshot import read_snapshot
-    from galsph.validate import RUNS, run_variant
+    from galsph.validate import RUNS, _reached, run_variant
     src = tmp_path / "src"
     src.mkdir()
     text = (RUNS / "square" / "config.toml").read_text()
@@ -156,7 +156,10 @@ def test_run_variant_extends_a_finished_run_and_restarts_on_a_physics_change(tmp
     dest = run_variant(src, tmp_path / "v", sets)
     first = dest / "output" / "snapshot_000.hdf5"
     stamp = first.stat().st_mtime_ns
+    assert _reached(src, dest, sets) is True
+    assert _reached(src, dest, sets | {"hydro.n_ngb": 24}) is None      # would start afresh
     (src / "config.toml").write_text(re.sub(r"t_end = \S+", "t_end = 0.08", text))
+    assert _reached(src, dest, sets) is False                          # would be continued
     run_variant(src, dest, sets)
     assert first.stat().st_mtime_ns == stamp
     snaps = sorted((dest / "output").glob("snapshot_*.hdf5"))
