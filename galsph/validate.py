@@ -399,16 +399,21 @@ class Interrupted(RuntimeError):
     continues it from its checkpoint."""
 
 
+def _newest_meta(dest: Path):
+    """The metadata of a variant's newest checkpoint, None if it has none."""
+    from .io import checkpoint as ckpt
+    found = ckpt.checkpoints(dest / "output" / "restart")
+    return ckpt.read_meta(found[0]) if found else None
+
+
 def _reached(src: Path, dest: Path, sets: dict):
     """None if dest has no checkpoint that runs/<src> with `sets` may continue (none, or the ICs
     or physics differ); else whether its newest checkpoint has reached that config's t_end."""
     from .config import ICS_SECTION, physics_changes, plain
-    from .io import checkpoint as ckpt
     from .run import configure
-    found = ckpt.checkpoints(dest / "output" / "restart")
-    if not found:
+    meta = _newest_meta(dest)
+    if meta is None:
         return None
-    meta = ckpt.read_meta(found[0])
     old, new = meta["config"], plain(configure(src, sets).config.as_dict())
     if old.get(ICS_SECTION) != new.get(ICS_SECTION) or physics_changes(old, new):
         return None
@@ -457,30 +462,20 @@ def _variants(names, level, out):
                            for label, sets in variants.items()}
 
 
-def _progress(dest: Path):
-    """(t, t_end, step) of a variant's newest checkpoint, None if it has none."""
-    from .io import checkpoint as ckpt
-    found = ckpt.checkpoints(dest / "output" / "restart")
-    if not found:
-        return None
-    meta = ckpt.read_meta(found[0])
-    return (meta["integrator"]["t"], meta["config"]["simulation"]["t_end"],
-            meta["integrator"]["step_count"])
-
-
 def status(names=None, level="default", out="validation") -> list[str]:
     """One line per variant: complete, its newest checkpoint (where the next `galsph validate`
     continues it; a variant running now shows its last one), or not run."""
     lines = []
     for name, _, variants in _variants(names, level, out):
         for label, (dest, _) in variants.items():
-            got = _progress(dest)
-            if got is None:
+            meta = _newest_meta(dest)
+            if meta is None:
                 state = "not run"
             else:
-                t, t_end, step = got
+                t, t_end = meta["integrator"]["t"], meta["config"]["simulation"]["t_end"]
                 state = (f"complete (t = {t:g})" if t >= t_end else
-                         f"checkpoint at t = {t:g} of {t_end:g} (step {step})")
+                         f"checkpoint at t = {t:g} of {t_end:g} (step "
+                         f"{meta['integrator']['step_count']})")
             lines.append(f"{name:14s} {label:26s} {state:44s} {dest}")
     return lines
 
