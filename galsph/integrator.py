@@ -58,6 +58,64 @@ def drift_predict(pos, vel, vel_full, acc, A, A_full, dAdt, h, div_v, gas, ti_be
             h[i] *= math.exp(min(max(div_v[i] * ddt / dim, -0.7), 0.7))
 
 
+@njit(cache=True)
+def kick(idx, time_bin, T, vel, vel_full, acc, A, A_full, dAdt, A_min, close):
+    """Half kicks of the particles idx, dt = T / 2^b:
+    opening  v_full = v + a dt/2,   A_full = max(A + dA/dt dt/2, A/2);
+    closing  v = v_full += a dt/2,  A = A_full = max(A_full + dA/dt dt/2, A_full/2, A_min)
+    (A_min aligned with idx, or empty for no floor)."""
+    floor = A_min.shape[0] > 0
+    for t in range(idx.shape[0]):
+        i = idx[t]
+        half = 0.5 * (T / float(np.int64(1) << time_bin[i]))
+        if close:
+            for k in range(3):
+                vel_full[i, k] += acc[i, k] * half
+                vel[i, k] = vel_full[i, k]
+            a = A_full[i] + dAdt[i] * half
+            if a < 0.5 * A_full[i]:             # comparisons keep a NaN for check_state
+                a = 0.5 * A_full[i]
+            if floor and a < A_min[t]:
+                a = A_min[t]
+            A_full[i] = a
+            A[i] = a
+        else:
+            for k in range(3):
+                vel_full[i, k] = vel[i, k] + acc[i, k] * half
+            a = A[i] + dAdt[i] * half
+            if a < 0.5 * A[i]:
+                a = 0.5 * A[i]
+            A_full[i] = a
+
+
+@njit(cache=True)
+def state_ok(idx, ptype, acc, pos, vel, vel_full, dAdt, mass, A, A_full, h, rho_bar, P_bar):
+    """True if every particle of idx has finite state and the gas has A > 0, rho_bar > 0."""
+    for t in range(idx.shape[0]):
+        i = idx[t]
+        s = dAdt[i] + mass[i] + A[i] + A_full[i] + h[i] + rho_bar[i] + P_bar[i]
+        for k in range(3):
+            s += acc[i, k] + pos[i, k] + vel[i, k] + vel_full[i, k]
+        if not np.isfinite(s):          # an inf, a NaN, or an overflow of the sum: look closer
+            return False
+        if ptype[i] == 0 and not (A[i] > 0.0 and rho_bar[i] > 0.0):
+            return False
+    return True
+
+
+@njit(cache=True)
+def kinetic_energy_momentum(mass, vel):
+    """E_kin = sum m v^2 / 2,  p = sum m v."""
+    e = 0.0
+    mom = np.zeros(3)
+    for i in range(mass.shape[0]):
+        for k in range(3):
+            mv = mass[i] * vel[i, k]
+            mom[k] += mv
+            e += 0.5 * mv * vel[i, k]
+    return e, mom
+
+
 class Integrator:
     def __init__(self, parts, hydro: Hydro, period, *, courant, dt_max, dt_min, t_begin,
                  individual=True, limiter=True, u_min=0.0, sources=(), rebuild_fraction=0.1,
@@ -168,7 +226,7 @@ class Integrator:
         if self.individual and self.limiter:
             self._limit_all(self.gas)
         p.ti_begin[:] = 0
-        self._open_kick(everyone)
+        self._open_kick(np.arange(p.n))
 
     def _limit_all(self, sel):
         """Raise bins until no particle is more than LIMITER_DELTA bins above a neighbour: one
@@ -232,22 +290,14 @@ class Integrator:
     # -- kicks and drift -------------------------------------------------------------------------
     def _open_kick(self, sel):
         p = self.parts
-        half = 0.5 * self.timeline.dt(p.time_bin[sel])
-        p.vel_full[sel] = p.vel[sel] + p.acc[sel] * half[:, None]
-        A0 = p.A[sel]
-        p.A_full[sel] = np.maximum(A0 + p.dAdt[sel] * half, 0.5 * A0)
+        kick(sel, p.time_bin, self.timeline.T, p.vel, p.vel_full, p.acc, p.A, p.A_full, p.dAdt,
+             np.zeros(0), False)
 
     def _close_kick(self, sel):
         p = self.parts
-        half = 0.5 * self.timeline.dt(p.time_bin[sel])
-        p.vel_full[sel] += p.acc[sel] * half[:, None]
-        p.vel[sel] = p.vel_full[sel]
-        A0 = p.A_full[sel]
-        A = np.maximum(A0 + p.dAdt[sel] * half, 0.5 * A0)
-        if self.u_min > 0:
-            A = np.maximum(A, self.hydro.entropy_floor(p, sel, self.u_min))
-        p.A_full[sel] = A
-        p.A[sel] = A
+        A_min = self.hydro.entropy_floor(p, sel, self.u_min) if self.u_min > 0 else np.zeros(0)
+        kick(sel, p.time_bin, self.timeline.T, p.vel, p.vel_full, p.acc, p.A, p.A_full, p.dAdt,
+             A_min, True)
 
     def _drift(self, t_next, inactive):
         """Move every particle to t_next; predict v, A (all) and H, rho, ... (inactive gas)."""
@@ -387,7 +437,10 @@ class Integrator:
         """Stop on non-finite or non-positive state of the `sel` particles (default: all); the
         others were only predicted from checked values."""
         p = self.parts
-        sel = np.ones(p.n, np.bool_) if sel is None else sel
+        sel = np.arange(p.n) if sel is None else sel
+        if state_ok(sel, p.ptype, p.acc, p.pos, p.vel, p.vel_full, p.dAdt, p.mass, p.A, p.A_full,
+                    p.h, p.rho_bar, p.P_bar):
+            return
         ids = p.ids[sel]
         for name in ("acc", "dAdt", "pos", "vel", "vel_full", "mass", "A", "A_full", "h",
                      "rho_bar", "P_bar"):          # causes (rates) before their effects
@@ -410,10 +463,9 @@ class Integrator:
         """Kinetic, thermal and gravitational potential energy and momentum at the current time
         (predicted where inactive; the potential from a full tree walk)."""
         p = self.parts
-        ekin = 0.5 * float(np.sum(p.mass * np.sum(p.vel ** 2, axis=1)))
+        ekin, mom = kinetic_energy_momentum(p.mass, p.vel)
         eth = self.hydro.thermal_energy(p)
         epot = 0.0 if self.gravity is None else self.gravity.potential_energy(p, self.tree)
         epot += sum(src.potential_energy(p) for src in self.sources
                     if hasattr(src, "potential_energy"))
-        mom = np.sum(p.mass[:, None] * p.vel, axis=0)
         return ekin, eth, epot, mom

@@ -102,9 +102,9 @@ class Particles:
     def reorder(self, order: np.ndarray) -> None:
         """Permute every array in place by `order` (a stable sort index)."""
         for name, arr in self.arrays().items():
-            setattr(self, name, np.ascontiguousarray(arr[order]))
+            setattr(self, name, np.take(arr, order, axis=0))
         for name, arr in self.extra.items():
-            self.extra[name] = np.ascontiguousarray(arr[order])
+            self.extra[name] = np.take(arr, order, axis=0)
 
     @staticmethod
     def concatenate(parts: list["Particles"]) -> "Particles":

@@ -69,9 +69,20 @@ def sort_order(pos: np.ndarray, period: np.ndarray) -> np.ndarray:
     return np.argsort(keys, kind="stable")
 
 
+@njit(cache=True)
+def bounding_box(pos):
+    """(lo, hi): per-axis minimum and maximum of the positions."""
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for i in range(pos.shape[0]):
+        for d in range(3):
+            lo[d] = min(lo[d], pos[i, d])
+            hi[d] = max(hi[d], pos[i, d])
+    return lo, hi
+
+
 def _root_cube(pos, period):
-    lo = pos.min(axis=0)
-    hi = pos.max(axis=0)
+    lo, hi = bounding_box(pos)
     for k in range(3):
         if period[k] > 0:
             lo[k], hi[k] = 0.0, period[k]

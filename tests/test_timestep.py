@@ -218,3 +218,30 @@ def test_entropy_floor_from_min_u():
     u = p.A * p.rho_bar ** (2 / 3) / (2 / 3)
     assert np.all(u >= u_min * (1 - 1e-12))
     np.testing.assert_allclose(u, u_min, rtol=1e-6)
+
+
+def test_state_check_finds_each_bad_field_and_kick_keeps_nan():
+    from galsph.integrator import kick, state_ok
+    n = 6
+    p = Particles.gas(np.random.default_rng(0).uniform(size=(n, 3)), np.zeros((n, 3)),
+                      np.ones(n), h=np.full(n, 0.3))
+    p.A[:] = p.A_full[:] = p.rho_bar[:] = p.P_bar[:] = 1.0
+    p.ptype[5] = 1                                      # collisionless: A = 0 is fine
+    p.A[5] = p.A_full[5] = 0.0
+    args = lambda: (p.ptype, p.acc, p.pos, p.vel, p.vel_full, p.dAdt, p.mass, p.A, p.A_full,
+                    p.h, p.rho_bar, p.P_bar)
+    idx = np.arange(n)
+    assert state_ok(idx, *args())
+    for name, i, value in (("acc", 2, np.nan), ("vel_full", 1, np.inf), ("h", 0, np.nan),
+                           ("A", 3, -1e-3), ("rho_bar", 4, 0.0)):
+        arr = getattr(p, name)
+        old = arr[i].copy()
+        arr[i] = value
+        assert not state_ok(idx, *args()), name
+        assert state_ok(np.delete(idx, i), *args()), name       # only the selected are checked
+        arr[i] = old
+    # a NaN rate survives the half kick (no max() swallowing it), so the check sees it
+    p.dAdt[1] = np.nan
+    kick(np.array([1]), p.time_bin, 1.0, p.vel, p.vel_full, p.acc, p.A, p.A_full, p.dAdt,
+         np.zeros(0), True)
+    assert np.isnan(p.A[1]) and not state_ok(idx, *args())

@@ -103,7 +103,7 @@ class Hydro:
             return
         self.sums.reorder(order)
         for k in self.STATE:
-            setattr(self, k, np.ascontiguousarray(getattr(self, k)[order]))
+            setattr(self, k, np.take(getattr(self, k), order, axis=0))
 
     def state(self) -> dict:
         """The per-particle scheme state between passes (for checkpoints)."""
@@ -262,14 +262,10 @@ class Hydro:
         For pressure-entropy, rho_bar depends on the neighbours' entropies; the density pass used
         the predicted ones (x_density), so the sum is carried to the current A to first order with
         dE/dAt_k = m_k (y_k^(gamma-1)/(gamma-1) + S_k) (see psph.py)."""
-        g = self.p.gamma
         gas = parts.ptype == 0
-        if self.scheme is sph or self.sums is None:
-            return float(np.sum(parts.mass[gas] * parts.A[gas] * parts.rho_bar[gas] ** (g - 1.0))
-                         / (g - 1.0))
-        y = self.sums.y[gas]
-        m = parts.mass[gas]
-        At_d = self.x_density[gas] / m
-        At = parts.A[gas] ** (1.0 / g)
-        e0 = np.sum(m * At_d * y ** (g - 1.0)) / (g - 1.0)
-        return float(e0 + np.sum(m * (y ** (g - 1.0) / (g - 1.0) + self.S[gas]) * (At - At_d)))
+        if self.sums is None:
+            return sph.thermal_energy(parts.mass, parts.A, parts.rho_bar, parts.rho_bar, parts.rho_bar,
+                                      parts.rho_bar, gas,
+                                      self.p.gamma)
+        return self.scheme.thermal_energy(parts.mass, parts.A, parts.rho_bar, self.x_density,
+                                          self.sums.y, self.S, gas, self.p.gamma)

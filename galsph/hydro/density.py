@@ -302,7 +302,7 @@ class DensitySums:
 
     def reorder(self, order):
         for k, v in vars(self).items():
-            setattr(self, k, np.ascontiguousarray(v[order]))
+            setattr(self, k, np.take(v, order, axis=0))
 
 
 @njit(cache=True, inline="always")

@@ -63,6 +63,19 @@ def entropy_rate(du, A, rho_bar, y, S, gamma):
     return gamma * A ** (1.0 - 1.0 / gamma) * dAt
 
 
+@njit(cache=True)
+def thermal_energy(mass, A, rho_bar, x_density, y, S, gas, gamma):
+    """E_th = sum 1/(gamma-1) x_d y^(gamma-1) + m (y^(gamma-1)/(gamma-1) + S) (A^(1/gamma) - x_d/m):
+    the sum at the weights x_d of the density pass, carried to the current A to first order."""
+    e = 0.0
+    for i in range(mass.shape[0]):
+        if gas[i]:
+            yg = y[i] ** (gamma - 1.0) / (gamma - 1.0)
+            e += x_density[i] * yg + mass[i] * (yg + S[i]) * (A[i] ** (1.0 / gamma)
+                                                             - x_density[i] / mass[i])
+    return e
+
+
 def entropy_from_u(u, rho_bar, gamma):
     """A = (gamma - 1) u / rho_bar^(gamma - 1)."""
     return (gamma - 1.0) * u / rho_bar ** (gamma - 1.0)

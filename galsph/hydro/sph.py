@@ -45,6 +45,16 @@ def entropy_rate(du, A, rho_bar, y, S, gamma):
     return (gamma - 1.0) * du / rho_bar ** (gamma - 1.0)
 
 
+@njit(cache=True)
+def thermal_energy(mass, A, rho_bar, x_density, y, S, gas, gamma):
+    """E_th = sum m A rho^(gamma-1) / (gamma-1)."""
+    e = 0.0
+    for i in range(mass.shape[0]):
+        if gas[i]:
+            e += mass[i] * A[i] * rho_bar[i] ** (gamma - 1.0)
+    return e / (gamma - 1.0)
+
+
 def entropy_from_u(u, rho_bar, gamma):
     """A = (gamma - 1) u / rho^(gamma - 1)."""
     return (gamma - 1.0) * u / rho_bar ** (gamma - 1.0)
