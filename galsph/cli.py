@@ -55,8 +55,10 @@ def main(argv=None) -> int:
                         "output_density/ (unless [output] directory is set with --set)")
     v = sub.add_parser("validate", help="run the validation problems, write PNGs, print the table")
     v.add_argument("names", nargs="*", help="problems (default: all)")
-    v.add_argument("--level", choices=("smoke", "default"), default="default",
-                   help="smoke: tiny resolutions (seconds); default: the README table")
+    v.add_argument("--level", choices=("smoke", "default", "full"), default="default",
+                   help="smoke: tiny resolutions (seconds); default: the README table; full: "
+                        "adds the variants longer than a 3-hour session on 2 cores (contrast 10 "
+                        "at 256^2)")
     v.add_argument("--out", type=Path, default=Path("validation"), help="directory for the runs and PNGs")
     v.add_argument("--rerun", action="store_true", help="rerun variants that are already complete")
     v.add_argument("--variant", action="append", default=[], metavar="LABEL",

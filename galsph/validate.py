@@ -6,7 +6,8 @@ overrides.  Each variant runs in `validation/<name>/<variant>/` (created; a vari
 output is complete is not run again unless --rerun), then the problem's `report` computes its
 metrics against the analytic or reference result, writes `validation/<name>.png` and returns
 table rows.  `--level smoke` shrinks every problem to seconds (the CI smoke test); `default` is
-the resolution of the table in README.
+the resolution of the table in README; `full` adds the variants that take longer than one 3-hour
+session of the 2-core development machine (a problem's `long` variants).
 """
 from __future__ import annotations
 
@@ -33,6 +34,7 @@ class Problem:
     variants: dict                               # label -> {section.key: value}
     report: Callable                             # (problem, {label: run dir}, out) -> rows
     levels: dict = field(default_factory=dict)   # level -> overrides applied to every variant
+    long: dict = field(default_factory=dict)     # label -> overrides of variants run at level full
 
 
 @dataclass
@@ -349,13 +351,13 @@ PROBLEMS = {
     "kh_contrast10": Problem("kh_contrast10", {"P-SPH": {}, "density SPH": DENSITY,
                                                "P-SPH 128": {"ics.resolution": 128},
                                                "density SPH 128": DENSITY |
-                                               {"ics.resolution": 128},
-                                               "P-SPH 256": {"ics.resolution": 256},
-                                               "density SPH 256": DENSITY |
-                                               {"ics.resolution": 256}},
+                                               {"ics.resolution": 128}},
                              report_kh_rollup,
                              {"smoke": {"ics.resolution": 16, "simulation.t_end": 0.5,
-                                        "output.interval": 0.25}}),
+                                        "output.interval": 0.25}},
+                             # 360,008 particles, ~4.5 h per scheme on one core here
+                             long={"P-SPH 256": {"ics.resolution": 256},
+                                   "density SPH 256": DENSITY | {"ics.resolution": 256}}),
     "blob": Problem("blob", {"P-SPH": {}, "density SPH": DENSITY,
                              "P-SPH + conductivity": COND,
                              "density SPH + conductivity": DENSITY | COND}, report_blob,
@@ -456,7 +458,8 @@ def _variants(names, level, out):
                          + ", ".join(PROBLEMS))
     for name in names:
         prob = PROBLEMS[name]
-        variants = _smoke_variants(name, prob) if level == "smoke" else prob.variants
+        variants = (_smoke_variants(name, prob) if level == "smoke" else
+                    prob.variants | prob.long if level == "full" else prob.variants)
         yield name, prob, {label: (Path(out) / name / label.replace(" ", "_").replace("/", "-"),
                                    dict(sets) | prob.levels.get(level, {}))
                            for label, sets in variants.items()}

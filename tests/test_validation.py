@@ -198,6 +198,12 @@ def test_validate_status_lists_every_variant(rows, capsys):
     assert all("complete" in ln for ln in lines), lines
     assert cli.main(["validate", "square", "--status", "--out", str(out / "none")]) == 0
     assert all("not run" in ln for ln in capsys.readouterr().out.splitlines())
+    # level full adds the long variants (contrast 10 at 256^2) to the default ones, same dirs
+    for level, n in (("default", 4), ("full", 6)):
+        assert cli.main(["validate", "kh_contrast10", "--status", "--level", level,
+                         "--out", str(out / "none")]) == 0
+        lines = capsys.readouterr().out.splitlines()
+        assert len(lines) == n and (level == "full") == any("P-SPH 256" in ln for ln in lines)
 
 
 def test_kh_rollup_report_gives_rows_per_resolution(rows, tmp_path):
