@@ -5,7 +5,7 @@
 Default: runs/kh_contrast10 at --set ics.resolution=128 (90,002 particles, 2D, P-SPH, quintic),
 which has most gas in one bin and its contact layer two bins below: a mix of all-active and
 ~5 %-active steps.  The ICs and the integrator are built as `galsph run` builds them (config,
-[time] settings, physics sources; self-gravity is not supported here), the first forces are
+[time] settings, entropy floor, physics sources; self-gravity is not supported here), the first forces are
 excluded, then the run advances to --t-end with an energy row every --energy-every steps as
 `galsph run` writes them.  Reported: steps, wall time per step, the share of the density and
 force passes, the rest (drift and prediction, tree, kicks, timestep bins, checks, energies),
@@ -25,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main():
     from galsph import run as R
+    from galsph import units
     from galsph.cli import _overrides
     from galsph.hydro import Hydro
     from galsph.integrator import Integrator
@@ -52,12 +53,18 @@ def main():
             spent[_name] += time.perf_counter() - w
             return out
         setattr(hydro, name, timed)
+    hyd = s.config.hydro
+    u_min = max(hyd["min_u"], units.u_from_temperature(
+        hyd["min_temperature"], hyd["mean_molecular_weight"], hyd["gamma"]))
     it = Integrator(s.parts, hydro, s.period, courant=tm["courant"],
-                    dt_max=tm["dt_max"] or (a.t_end - t0), dt_min=tm["dt_min"], t_begin=t0,
-                    individual=tm["individual"], limiter=tm["limiter"],
+                    dt_max=tm["dt_max"] or a.t_end, dt_min=tm["dt_min"], t_begin=t0,
+                    individual=tm["individual"], limiter=tm["limiter"], u_min=u_min,
                     sources=list(s.sources.values()))
     it.start(**s.thermal)
     it.step(t0 + a.t_end)                  # compiles or loads every kernel once
+    it.energies()
+    if it.t >= t0 + a.t_end:
+        sys.exit(f"bench/steps.py: --t-end {a.t_end:g} is reached in one step; give a longer one")
     spent["density"] = spent["force"] = 0.0
     n0, u0, w0 = it.step_count, it.updates, time.perf_counter()
     while it.t < t0 + a.t_end:

@@ -75,7 +75,7 @@ def kick(idx, time_bin, T, vel, vel_full, acc, A, A_full, dAdt, A_min, close):
             a = A_full[i] + dAdt[i] * half
             if a < 0.5 * A_full[i]:             # comparisons keep a NaN for check_state
                 a = 0.5 * A_full[i]
-            if floor and a < A_min[t]:
+            if floor and not a >= A_min[t]:     # a NaN floor gives NaN too
                 a = A_min[t]
             A_full[i] = a
             A[i] = a
@@ -289,13 +289,19 @@ class Integrator:
 
     # -- kicks and drift -------------------------------------------------------------------------
     def _open_kick(self, sel):
+        """Opening half kick of the particles sel (index array)."""
         p = self.parts
         kick(sel, p.time_bin, self.timeline.T, p.vel, p.vel_full, p.acc, p.A, p.A_full, p.dAdt,
              np.zeros(0), False)
 
     def _close_kick(self, sel):
+        """Closing half kick of the particles sel (index array), the entropy floor on the gas."""
         p = self.parts
-        A_min = self.hydro.entropy_floor(p, sel, self.u_min) if self.u_min > 0 else np.zeros(0)
+        A_min = np.zeros(0)
+        if self.u_min > 0:
+            A_min = np.zeros(len(sel))
+            g = p.ptype[sel] == 0
+            A_min[g] = self.hydro.entropy_floor(p, sel[g], self.u_min)
         kick(sel, p.time_bin, self.timeline.T, p.vel, p.vel_full, p.acc, p.A, p.A_full, p.dAdt,
              A_min, True)
 
@@ -434,8 +440,8 @@ class Integrator:
 
     # -- diagnostics ---------------------------------------------------------------------------
     def check_state(self, sel=None):
-        """Stop on non-finite or non-positive state of the `sel` particles (default: all); the
-        others were only predicted from checked values."""
+        """Stop on non-finite or non-positive state of the `sel` particles (index array;
+        default: all); the others were only predicted from checked values."""
         p = self.parts
         sel = np.arange(p.n) if sel is None else sel
         if state_ok(sel, p.ptype, p.acc, p.pos, p.vel, p.vel_full, p.dAdt, p.mass, p.A, p.A_full,

@@ -218,6 +218,10 @@ def test_entropy_floor_from_min_u():
     u = p.A * p.rho_bar ** (2 / 3) / (2 / 3)
     assert np.all(u >= u_min * (1 - 1e-12))
     np.testing.assert_allclose(u, u_min, rtol=1e-6)
+    # the floor is for the gas: a collisionless particle (rho_bar 0) keeps A = 0 through a kick
+    p.ptype[0], p.A_full[0], p.dAdt[0], p.rho_bar[0] = 1, 0.0, 0.0, 0.0
+    it._close_kick(np.array([0, 1]))
+    assert p.A[0] == 0.0 and p.A[1] >= 0.6
 
 
 def test_state_check_finds_each_bad_field_and_kick_keeps_nan():

@@ -2,8 +2,9 @@
 
 Each scheme module exports the names in `SCHEME_API`: NAME, weights(mass, A, gamma) -> x,
 finish_density(...) (P, rho_bar, c, F from the density sums), entropy_from_u(u, rho_bar, gamma),
-coupling_weights(x, y, gamma) -> Z, entropy_rate(du, A, rho_bar, y, S, gamma) -> dA/dt and
-predict(...) (drift rho, rho_bar, y, P, c of particles that get no density pass).
+coupling_weights(x, y, gamma) -> Z, entropy_rate(du, A, rho_bar, y, S, gamma) -> dA/dt,
+predict(...) (drift rho, rho_bar, y, P, c of particles that get no density pass) and
+thermal_energy(mass, A, rho_bar, x_density, y, S, gas, gamma) -> E_th.
 `Hydro` runs the passes in order on a `Particles` store and a `tree.Tree`.
 """
 from __future__ import annotations
@@ -21,7 +22,7 @@ from .viscosity import balsara, cullen_dehnen_update
 
 SCHEMES = {psph.NAME: psph, sph.NAME: sph}
 SCHEME_API = ("NAME", "weights", "finish_density", "entropy_from_u", "coupling_weights",
-              "entropy_rate", "predict")
+              "entropy_rate", "predict", "thermal_energy")
 
 # default N_ngb per kernel and dimension (support-radius convention)
 DEFAULT_NGB = {
@@ -264,8 +265,7 @@ class Hydro:
         dE/dAt_k = m_k (y_k^(gamma-1)/(gamma-1) + S_k) (see psph.py)."""
         gas = parts.ptype == 0
         if self.sums is None:
-            return sph.thermal_energy(parts.mass, parts.A, parts.rho_bar, parts.rho_bar, parts.rho_bar,
-                                      parts.rho_bar, gas,
-                                      self.p.gamma)
+            rb = parts.rho_bar                      # x_density, y, S: not read by sph
+            return sph.thermal_energy(parts.mass, parts.A, rb, rb, rb, rb, gas, self.p.gamma)
         return self.scheme.thermal_energy(parts.mass, parts.A, parts.rho_bar, self.x_density,
                                           self.sums.y, self.S, gas, self.p.gamma)
