@@ -4,12 +4,13 @@
 
 Default: runs/kh_contrast10 at --set ics.resolution=128 (90,002 particles, 2D, P-SPH, quintic),
 which has most gas in one bin and its contact layer two bins below: a mix of all-active and
-~5 %-active steps.  The ICs and the integrator are built as `galsph run` builds them (config,
-[time] settings, entropy floor, physics sources; self-gravity is not supported here), the first forces are
-excluded, then the run advances to --t-end with an energy row every --energy-every steps as
-`galsph run` writes them.  Reported: steps, wall time per step, the share of the density and
-force passes, the rest (drift and prediction, tree, kicks, timestep bins, checks, energies),
-particle updates per second and peak memory.  Run it with NUMBA_NUM_THREADS=1 to compare
+~5 %-active steps.  The ICs and the integrator are built as `galsph run` builds them
+(config, [time] settings, entropy floor, physics sources; self-gravity is not supported
+here); the first forces and one step (compiling or loading the kernels) are excluded, then
+the run advances to --t-end with an energy row every --energy-every steps as `galsph run`
+writes them.  Reported: steps, wall time per step, the share of the density and force passes,
+the rest (drift and prediction, tree, kicks, timestep bins, checks, energies), particle
+updates per second and peak memory.  Run it with NUMBA_NUM_THREADS=1 to compare
 single-core costs.
 """
 import argparse
