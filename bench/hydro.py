@@ -11,7 +11,7 @@ Every (N, N_ngb) runs in its own subprocess (hidden `--worker` flag, JSON on std
 peak memory is not polluted by other runs.  Each worker measures:
   compile   time of the very first tree build and density+force call of the process, done on a
             tiny 8^3 lattice (with a warm numba cache this is cache-load time; `--cold` adds one
-            extra worker with a fresh NUMBA_CACHE_DIR to report a cold compile)
+            extra worker with a fresh GALSPH_CACHE_DIR to report a cold compile)
   tree      sort_order + reorder + build: first build from lattice order, then best of
             --repeat rebuilds of the already sorted data (the per-step case)
   density   hy.density is called once to converge h (reported as h_solve), then best of
@@ -105,10 +105,11 @@ def maxrss_bytes():
 
 def worker(n, ngb, repeat, compile_only, lists_max):
     import numba
+    import galsph
     from galsph import tree
     r = first_call(ngb)
     r.update(threading_layer=numba.threading_layer(), threads=numba.get_num_threads(),
-             numba=numba.__version__, cache_dir=os.environ.get("NUMBA_CACHE_DIR", "(default)"))
+             numba=numba.__version__, cache_dir=galsph.NUMBA_CACHE_DIR)
     if compile_only:
         return r
     rss0 = maxrss_bytes()
@@ -213,10 +214,10 @@ def main():
     if a.cold:
         tmp = tempfile.mkdtemp(prefix="galsph-numba-cold-")
         try:
-            cold = run_worker(base + ["--compile-only"], env=dict(os.environ, NUMBA_CACHE_DIR=tmp))
+            cold = run_worker(base + ["--compile-only"], env=dict(os.environ, GALSPH_CACHE_DIR=tmp))
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
-        print(f"cold compile (fresh NUMBA_CACHE_DIR): tree {cold['compile_tree_s']:.1f} s, "
+        print(f"cold compile (fresh GALSPH_CACHE_DIR): tree {cold['compile_tree_s']:.1f} s, "
               f"density+force {cold['compile_hydro_s']:.1f} s", flush=True)
     results = []
     for n in a.n:

@@ -1,0 +1,181 @@
+"""Mutation check: deliberate mistakes in a copy of galsph, each of which the test suite must catch.
+
+    python tests/mutants.py                 # every mutant, two at a time (~1 h on 2 cores)
+    python tests/mutants.py NAME [NAME ...]  # some of them
+    python tests/mutants.py --list
+
+Each mutant is one text edit (file, original, replacement) applied to a fresh copy of this
+checkout's files as they are now (tracked and untracked, not ignored ones).  The suite runs on the
+copy (`pytest -x`, the tests meant to catch it first, then all of tests/), with its own numba
+cache; a mutant is caught when a test fails.  Prints the table mutant -> first failing test and
+exits 1 if any mutant survives.  A new physics module adds its mistakes here;
+tests/test_mutants.py checks in the default suite that every edit still applies.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import NamedTuple
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class Mutant(NamedTuple):
+    file: str            # relative to the checkout
+    old: str             # must occur exactly once in the file
+    new: str
+    first: tuple         # test files or node ids run first
+
+
+H, T, P = "tests/test_hydro.py", "tests/test_timestep.py", "tests/test_physics.py"
+L = "tests/test_lagrangian.py"
+
+MUTANTS = {
+    "grad-h factor F = 0": Mutant(
+        "galsph/hydro/density.py", "return H * dy_dH / (dim * n) / z",
+        "return 0.0 * (H * dy_dH / (dim * n) / z)", (L, H)),
+    "F's sign flipped in the force": Mutant(
+        "galsph/hydro/force.py", "((xj - Fi) * Qi * dWi + (xi - F[j]) * Q[j] * dWj)",
+        "((xj + Fi) * Qi * dWi + (xi + F[j]) * Q[j] * dWj)", (L, H)),
+    "P_bar = y^(1/gamma)": Mutant(
+        "galsph/hydro/psph.py", "P[i] = y[i] ** gamma\n        c[i] = math.sqrt(gamma * P[i] / rho_bar[i])\n        F[i]",
+        "P[i] = y[i] ** (1.0 / gamma)\n        c[i] = math.sqrt(gamma * P[i] / rho_bar[i])\n        F[i]", (L, H)),
+    "P-SPH weight x = m A^(1 - 1/gamma)": Mutant(
+        "galsph/hydro/psph.py", "x[j] = mass[j] * A[j] ** (1.0 / gamma)",
+        "x[j] = mass[j] * A[j] ** (1.0 - 1.0 / gamma)", (L, H)),
+    "kernel normalisation +2 % (cubic, 3D)": Mutant(
+        "galsph/kernels.py", "40.0 / (7.0 * math.pi), 8.0 / math.pi]",
+        "40.0 / (7.0 * math.pi), 8.16 / math.pi]", ("tests/test_kernels.py",)),
+    "viscous heating halved": Mutant(
+        "galsph/hydro/force.py", "du += 0.5 * mass[j] * Pi * w * dWbar",
+        "du += 0.25 * mass[j] * Pi * w * dWbar", (L, H)),
+    "signal velocity beta 3 -> 2": Mutant(
+        "galsph/hydro/force.py", "vs = ci + c[j] - 3.0 * w", "vs = ci + c[j] - 2.0 * w", (H,)),
+    "conduction runs uphill": Mutant(
+        "galsph/hydro/force.py", "(u[i] - u[j]) * dWbar", "(u[j] - u[i]) * dWbar", (L, H)),
+    "pair force not antisymmetric (Q_i twice)": Mutant(
+        "galsph/hydro/force.py", "(xi - F[j]) * Q[j] * dWj", "(xi - F[j]) * Qi * dWj", (L, H)),
+    "P-SPH entropy rate without S_k": Mutant(
+        "galsph/hydro/psph.py", "dAt = du / (y ** (gamma - 1.0) / (gamma - 1.0) + S)",
+        "dAt = du / (y ** (gamma - 1.0) / (gamma - 1.0))", (L, H)),
+    "P-SPH u -> A with rho_bar^gamma": Mutant(
+        "galsph/hydro/psph.py", "return (gamma - 1.0) * u / rho_bar ** (gamma - 1.0)",
+        "return (gamma - 1.0) * u / rho_bar ** gamma", (H,)),
+    "prediction expands a compression": Mutant(
+        "galsph/hydro/psph.py", "f = math.exp(min(max(-div_v[i] * dt, -2.0), 2.0))",
+        "f = math.exp(min(max(div_v[i] * dt, -2.0), 2.0))", (H,)),
+    "CD10 decay twice as slow": Mutant(
+        "galsph/hydro/viscosity.py", "math.exp(-2.0 * decay_length * vs * dt[i] / H)",
+        "math.exp(-1.0 * decay_length * vs * dt[i] / H)", (H,)),
+    "Balsara factor ignores the curl": Mutant(
+        "galsph/hydro/viscosity.py", "ad / (ad + curl_v[i] + 1e-4 * c[i] / h[i])",
+        "ad / (ad + 1e-4 * c[i] / h[i])", (H,)),
+    "Courant step without its factor 2": Mutant(
+        "galsph/hydro/__init__.py", "return 2.0 * courant * parts.h[active] / parts.v_sig[active]",
+        "return courant * parts.h[active] / parts.v_sig[active]", (H,)),
+    "limiter allows 8x (delta 2 -> 3)": Mutant(
+        "galsph/timestep.py", "LIMITER_DELTA = 2 ", "LIMITER_DELTA = 3 ", (T,)),
+    "wake-up kick correction dropped": Mutant(
+        "galsph/integrator.py", "corr = (self.t - tl.time(p.ti_begin[wake])) - 0.5 * tl.dt(old_bin)",
+        "corr = 0.0 * ((self.t - tl.time(p.ti_begin[wake])) - 0.5 * tl.dt(old_bin))", (T,)),
+    "gravity softening support halved": Mutant(
+        "galsph/gravity.py", "    if r >= h:\n        rinv = 1.0 / r\n",
+        "    h = 0.5 * h\n    if r >= h:\n        rinv = 1.0 / r\n", ("tests/test_gravity.py",)),
+    "Hernquist field with (r + a)^3": Mutant(
+        "physics/potentials.py", "f = -GM / (r * (r + a) ** 2)", "f = -GM / (r * (r + a) ** 3)",
+        (P,)),
+}
+
+
+def apply(mutant: Mutant, root: Path) -> None:
+    """Apply the edit in the tree at root; ValueError if the original is not there exactly once."""
+    path = root / mutant.file
+    text = path.read_text()
+    if text.count(mutant.old) != 1:
+        raise ValueError(f"{mutant.file}: {mutant.old!r} occurs {text.count(mutant.old)} times")
+    path.write_text(text.replace(mutant.old, mutant.new))
+
+
+def checkout_files() -> list[str]:
+    out = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard"],
+                         cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    return [f for f in out.splitlines() if (ROOT / f).is_file()]
+
+
+def make_copy(dst: Path, files: list[str]) -> None:
+    """The checkout's files under dst, importable as galsph (with galsph.ics, galsph.physics)."""
+    for f in files:
+        (dst / f).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / f, dst / f)
+    for sub in ("ics", "physics"):
+        (dst / "galsph" / sub).symlink_to(Path("..") / sub)
+
+
+def run_mutant(name: str, work: Path, files: list[str], timeout: float) -> tuple[str, str, float]:
+    """(verdict, first failing test or note, seconds) for one mutant."""
+    mutant = MUTANTS[name]
+    copy = work / re.sub(r"\W+", "_", name)
+    make_copy(copy, files)
+    apply(mutant, copy)
+    env = dict(os.environ, PYTHONPATH=str(copy), GALSPH_CACHE_DIR=str(work / "cache"),
+               NUMBA_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-rfE",
+           *mutant.first, "tests"]
+    t0 = time.time()
+    try:
+        res = subprocess.run(cmd, cwd=copy, env=env, capture_output=True, text=True,
+                             timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return "timeout", f"suite not done in {timeout:.0f} s", time.time() - t0
+    wall = time.time() - t0
+    failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", res.stdout, re.M)
+    if res.returncode == 1 and failed:
+        shutil.rmtree(copy, ignore_errors=True)
+        return "caught", failed[0], wall
+    if res.returncode == 0:
+        return "SURVIVED", "every test passed", wall
+    return "error", f"pytest exit {res.returncode}: " + res.stdout.strip()[-300:], wall
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("names", nargs="*", help="mutants to run (default: all)")
+    ap.add_argument("--list", action="store_true", help="list the mutants and exit")
+    ap.add_argument("--jobs", type=int, default=2, help="mutants run at the same time")
+    ap.add_argument("--timeout", type=float, default=3600.0, help="seconds per mutant")
+    args = ap.parse_args(argv)
+    if args.list:
+        for name, m in MUTANTS.items():
+            print(f"{name}: {m.file}")
+        return 0
+    unknown = [n for n in args.names if n not in MUTANTS]
+    if unknown:
+        print(f"mutants.py: unknown mutant(s) {unknown}; --list shows them", file=sys.stderr)
+        return 2
+    names = args.names or list(MUTANTS)
+    files = checkout_files()
+    with tempfile.TemporaryDirectory(prefix="galsph-mutants-") as tmp:
+        work = Path(tmp)
+        with ThreadPoolExecutor(args.jobs) as pool:
+            jobs = {n: pool.submit(run_mutant, n, work, files, args.timeout) for n in names}
+            rows = []
+            for n, job in jobs.items():
+                verdict, what, wall = job.result()
+                rows.append((n, verdict, what, wall))
+                print(f"{verdict:9s} {wall:6.0f} s  {n}  <-  {what}", flush=True)
+    print("\n| mutant | file | caught by |\n|---|---|---|")
+    for n, verdict, what, _ in rows:
+        print(f"| {n} | `{MUTANTS[n].file}` | {what if verdict == 'caught' else '**' + verdict + '**: ' + what} |")
+    return 0 if all(r[1] == "caught" for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
