@@ -4,6 +4,7 @@ import pytest
 
 from galsph import kernels, tree
 from galsph.hydro import SCHEME_API, SCHEMES, Hydro, HydroError, HydroParams
+from galsph.hydro.viscosity import balsara, cullen_dehnen_update
 from galsph.ics.lattice import lattice
 from galsph.particles import Particles
 
@@ -81,29 +82,38 @@ def test_user_h_max_is_a_cap():
     assert np.all(hy.F[capped] == 0.0)
 
 
-def test_grad_h_factor_matches_finite_difference_of_y():
-    """F_i = (H/(d n)) dy/dH / (1 + (H/(d n)) dn/dH) with dy/dH, dn/dH checked numerically."""
+@pytest.mark.parametrize("scheme", list(SCHEMES))
+def test_grad_h_factor_is_the_derivative_of_y_along_the_h_constraint(scheme):
+    """Moving a neighbour changes y_i directly and through H_i (re-solved to keep N_i = N_ngb):
+    dy_i = dy_i|_H - F_i dn_i|_H.  Central differences of the pass's own sums, with and without
+    the H solve, give F_i for every particle the move reaches."""
     rng = np.random.default_rng(4)
-    pos = rng.random((800, 3))
+    n = 800
     period = np.ones(3)
-    A = rng.uniform(0.5, 3.0, 800)
-    p, t, hy = _state(pos, rng.uniform(0.5, 2.0, 800) / 800, A, period)
-    s = kernels.sigma(0, 3)
-    i = 17
-    d = p.pos[i] - p.pos
-    d -= np.round(d)
-    r = np.sqrt((d ** 2).sum(1))
-    x = p.mass * p.A ** 0.6
-    eps = 1e-6 * p.h[i]
-    y = lambda H: np.sum(x * kernels.kernel_values(r, H, 0, 3, s)[0])
-    n = lambda H: np.sum(kernels.kernel_values(r, H, 0, 3, s)[0])
-    dy = (y(p.h[i] + eps) - y(p.h[i] - eps)) / (2 * eps)
-    dn = (n(p.h[i] + eps) - n(p.h[i] - eps)) / (2 * eps)
-    np.testing.assert_allclose(hy.sums.dy_dH[i], dy, rtol=1e-6)
-    np.testing.assert_allclose(hy.sums.dn_dH[i], dn, rtol=1e-6)
-    H, nn = p.h[i], hy.sums.n[i]
-    F = (H / (3 * nn)) * dy / (1 + (H / (3 * nn)) * dn)
-    np.testing.assert_allclose(hy.F[i], F, rtol=1e-5)
+    p, t, hy = _state(rng.random((n, 3)), rng.uniform(0.5, 5.0, n) / n,
+                      10 ** rng.uniform(0, 2, n), period, scheme=scheme, thermal="A",
+                      h_tolerance=1e-12)
+    h0, pos0, F = p.h.copy(), p.pos.copy(), hy.F.copy()
+    k, eps = 17, 1e-5 * p.h[17]
+    everyone = np.ones(n, bool)
+    fixed, solved = [], []
+    for s in (1.0, -1.0):
+        p.pos[:] = pos0
+        p.pos[k] += s * eps * np.array([0.6, -0.48, 0.64])
+        p.h[:] = h0
+        tree.refit(t, p.pos, p.h)
+        hy.density(p, t, everyone, iterate_h=False)
+        fixed.append((hy.sums.y.copy(), hy.sums.n.copy()))
+        hy.density(p, t, everyone)
+        solved.append(hy.sums.y.copy())
+    dy_H = fixed[0][0] - fixed[1][0]
+    dn_H = fixed[0][1] - fixed[1][1]
+    reached = np.abs(dn_H) > 0.05 * np.max(np.abs(dn_H))
+    reached[k] = False                       # its own sums move with all its neighbours
+    assert reached.sum() > 10
+    F_fd = (dy_H - (solved[0] - solved[1]))[reached] / dn_H[reached]
+    np.testing.assert_allclose(F[reached], F_fd, rtol=1e-5)
+    assert np.max(np.abs(F[reached])) > 0.05 * np.mean(hy.x_density)   # F is not negligible
 
 
 @pytest.mark.parametrize("scheme", list(SCHEMES))
@@ -116,17 +126,21 @@ def test_uniform_lattice_feels_no_force(scheme):
 @pytest.mark.parametrize("scheme", list(SCHEMES))
 @pytest.mark.parametrize("dim", [1, 2, 3])
 def test_pressure_gradient_force(scheme, dim):
-    """a = -grad P / rho for P = 1 + 0.1 sin(2 pi x) on a uniform lattice (kernel-accurate)."""
+    """a = -grad P / rho for P = 1 + 0.1 sin(2 pi x) on a uniform lattice (kernel-accurate).
+
+    At these neighbour numbers (5, 10, 24) the grad-h terms are 2-5 % of the lattice force:
+    the errors are 0.3/0.2, 0.05/0.3, 0.2/1.0 % (pressure-/density-entropy) with them, and
+    at least 2.3, 2.6, 4.9 % with F = 0 or with F's sign flipped."""
     n = {1: 128, 2: 48, 3: 24}[dim]
     counts = [n if k < dim else 0 for k in range(3)]
     period = np.array([1.0 if k < dim else 0.0 for k in range(3)])
     pos = lattice(np.zeros(3), period, counts)
     P = 1 + 0.1 * np.sin(2 * np.pi * pos[:, 0])
     p, _, _ = _state(pos, np.full(len(pos), 1 / len(pos)), 1.5 * P, period, scheme=scheme,
-                     dim=dim, n_ngb={1: 5.0, 2: 20.0, 3: 48.0}[dim])
+                     dim=dim, n_ngb={1: 5.0, 2: 10.0, 3: 24.0}[dim])
     exact = -0.2 * np.pi * np.cos(2 * np.pi * p.pos[:, 0]) / p.rho
     err = np.max(np.abs(p.acc[:, 0] - exact)) / np.max(np.abs(exact))
-    assert err < 0.03, err
+    assert err < {1: 0.008, 2: 0.008, 3: 0.025}[dim], err
     assert np.max(np.abs(p.acc[:, 1:])) < 1e-10
 
 
@@ -164,7 +178,7 @@ def test_viscous_heating_balances_kinetic_energy_loss():
 
 def test_pressure_entropy_keeps_pressure_smooth_at_a_contact():
     """Density contrast 8 at uniform P: P-SPH's P_bar stays flat, density SPH shows the blip."""
-    dev, acc = {}, {}
+    dev, acc, P0 = {}, {}, {}
     for scheme in SCHEMES:
         lo = lattice(np.zeros(3), [0.5, 1, 1], [16, 32, 32])
         hi = lattice([0.5, 0, 0], [1, 1, 1], [8, 16, 16])      # 8x fewer particles: rho_in = 8
@@ -173,10 +187,15 @@ def test_pressure_entropy_keeps_pressure_smooth_at_a_contact():
         rho_state = np.where(pos[:, 0] < 0.5, 1.0, 0.125)
         A = 2.5 / rho_state ** (5 / 3)
         p, _, _ = _state(pos, m, A, np.ones(3), scheme=scheme, thermal="A")
-        dev[scheme] = np.max(np.abs(p.P_bar / np.median(p.P_bar) - 1))
-        acc[scheme] = np.max(np.abs(p.acc[:, 0]))
+        P0[scheme] = np.median(p.P_bar)
+        dev[scheme] = np.max(np.abs(p.P_bar / P0[scheme] - 1))
+        # in units of P / (rho_low H_low), the pressure force of an O(1) jump
+        acc[scheme] = np.max(np.abs(p.acc[:, 0])) / (2.5 / (0.125 * np.max(p.h)))
     # contrast 8 on a lattice: P-SPH's residual is the partition-of-unity error of the kernel
-    assert dev["pressure-entropy"] < 0.25
+    # (achieved: max deviation 0.19, median P within 0.7 % of 2.5, force 0.05 of the scale)
+    assert dev["pressure-entropy"] < 0.21
+    assert abs(P0["pressure-entropy"] / 2.5 - 1) < 0.01
+    assert acc["pressure-entropy"] < 0.06
     assert dev["density-entropy"] > 5 * dev["pressure-entropy"]
     assert acc["density-entropy"] > 20 * acc["pressure-entropy"]
 
@@ -222,3 +241,116 @@ def test_velocity_gradients_exact_for_linear_fields(dim):
     np.testing.assert_allclose(p.curl_v, np.linalg.norm(curl), atol=1e-9)
     np.testing.assert_allclose(hy.shear2, np.sum(S[:dim, :dim] ** 2), atol=1e-9)
     np.testing.assert_allclose(hy.ddiv_dt, np.trace(G) - np.trace(M @ M), atol=1e-8)
+
+
+# -- the viscosity switches, the Courant step, the prediction and the entropy from u -----------
+
+def _cd(alpha, div_v, ddiv_dt, shear2, R, active=True, dt=0.1):
+    """One CD10 update with H = 0.1, v_sig = 4 (v_s = 2), alpha_max = 2, alpha_min = 0.05,
+    decay length 0.05; returns the new alpha."""
+    a = np.array([alpha, 0.7])
+    cullen_dehnen_update(a, np.array([div_v, div_v]), np.array([ddiv_dt, ddiv_dt]),
+                         np.array([shear2, shear2]), np.array([R, R]), np.full(2, 4.0),
+                         np.full(2, 0.1), np.full(2, dt), np.array([active, False]),
+                         0.05, 2.0, 0.05)
+    assert a[1] == 0.7                                   # inactive: untouched
+    return a[0]
+
+
+def test_cullen_dehnen_switch_values():
+    # pure compression, R = 0, no shear: xi = 1, A = 400, H^2 A = 4 = v_s^2: alpha_loc = 1
+    assert _cd(0.1, -1.0, -400.0, 0.0, 0.0) == pytest.approx(1.0, rel=1e-14)
+    # above alpha_loc it decays with exp(-2 l v_s dt / H) = exp(-0.2)
+    assert _cd(1.5, -1.0, -400.0, 0.0, 0.0) == pytest.approx(1 + 0.5 * np.exp(-0.2), rel=1e-14)
+    # the limiter: X = 2 (1 - R)^4 div v = -1/8 at R = 1/2; S:S = X^2 gives xi = 1/2,
+    # H^2 A = 2, alpha_loc = 2 * 2 / (4 + 2)
+    assert _cd(0.1, -1.0, -400.0, 1 / 64, 0.5) == pytest.approx(2 / 3, rel=1e-14)
+    # expansion, or compression that is slowing down: no source, decay to alpha_min
+    assert _cd(1.0, 1.0, -400.0, 0.0, 0.0) == pytest.approx(np.exp(-0.2), rel=1e-14)
+    assert _cd(1.0, -1.0, 400.0, 0.0, 0.0) == pytest.approx(np.exp(-0.2), rel=1e-14)
+    assert _cd(0.06, 1.0, 0.0, 0.0, 0.0, dt=100.0) == 0.05
+
+
+def test_balsara_factor_values():
+    div = np.array([-3.0, -3.0, 0.0, 2.0])
+    curl = np.array([4.0, 0.0, 5.0, 0.0])
+    out = np.full(4, -1.0)
+    balsara(div, curl, np.ones(4), np.full(4, 0.1), 0.8, np.array([True, True, True, False]), out)
+    np.testing.assert_allclose(out[:3], 0.8 * np.array([3 / 7.001, 3 / 3.001, 0.0]), rtol=1e-14)
+    assert out[3] == -1.0
+
+
+def test_courant_step_and_signal_velocity_of_a_uniform_compression():
+    """At rest v_sig = 2c, so dt = C H / c; in a uniform 1D compression v = -k x the fastest
+    approaching neighbour within H adds 3 k r_max: v_sig = 2c + 3 k r_max."""
+    m = 64
+    pos = lattice(np.zeros(3), [1.0, 0, 0], [m, 0, 0])
+    p, t, hy = _state(pos, np.full(m, 1 / m), 1.0, np.array([1.0, 0, 0]), dim=1, n_ngb=5.0)
+    everyone = np.ones(m, bool)
+    np.testing.assert_allclose(hy.courant_dt(p, 0.1, everyone), 0.1 * p.h / p.c, rtol=1e-12)
+    k, i = 0.5, m // 2
+    d = p.pos[:, 0] - p.pos[i, 0]
+    d -= np.round(d)
+    p.vel[:, 0] = -k * d
+    hy.force(p, t, everyone)
+    r = np.abs(d)
+    r_max = r[(r < np.maximum(p.h, p.h[i])) & (r > 0)].max()
+    assert p.v_sig[i] == pytest.approx(2 * p.c[i] + 3 * k * r_max, rel=1e-12)
+
+
+@pytest.mark.parametrize("scheme", list(SCHEMES))
+def test_predict_matches_a_density_pass_after_a_homologous_expansion(scheme):
+    """v = k x on a periodic lattice, drifted by dt with the entropy raised by 10 %: the predicted
+    rho, rho_bar, P and c equal a new density pass to O((k dt)^2)."""
+    m = 16
+    pos = lattice(np.zeros(3), np.ones(3), [m, m, m]) - 0.5
+    n = len(pos)
+    k, dt = 0.2, 5e-3
+    p, t, hy = _state(pos, np.full(n, 1 / n), 1.0, np.zeros(3), scheme=scheme, vel=k * pos,
+                      thermal="A")
+    inner = np.all(np.abs(p.pos) < 0.5 - 1.2 * p.h.max(), axis=1)    # away from the edge
+    assert inner.sum() > 500
+    np.testing.assert_allclose(p.div_v[inner], 3 * k, rtol=1e-10)
+    p.A *= 1.1
+    hy.predict(p, np.ones(n, bool), dt)
+    pred = {f: getattr(p, f)[inner].copy() for f in ("rho", "rho_bar", "P_bar", "c")}
+    p.pos *= 1 + k * dt
+    p.h *= 1 + k * dt
+    tree.refit(t, p.pos, p.h)
+    hy.density(p, t, np.ones(n, bool), iterate_h=False)
+    for f, v in pred.items():
+        np.testing.assert_allclose(v, getattr(p, f)[inner], rtol=5 * (k * dt) ** 2, err_msg=f)
+
+
+@pytest.mark.parametrize("scheme", list(SCHEMES))
+def test_entropy_from_internal_energy_round_trip(scheme):
+    """init_entropy(u) then u = A rho_bar^(gamma-1)/(gamma-1) returns the given u, also where u
+    varies by x100 between neighbours (P-SPH's rho_bar depends on the neighbours' A)."""
+    rng = np.random.default_rng(8)
+    n = 1500
+    u = 10 ** rng.uniform(0, 2, n)
+    p, t, hy = _state(rng.random((n, 3)), rng.uniform(1, 10, n) / n, u, np.ones(3),
+                      scheme=scheme)
+    u_back = p.A * p.rho_bar ** (2 / 3) / (2 / 3)
+    np.testing.assert_allclose(u_back, u[p.ids - 1], rtol=1e-6)
+    if scheme == "pressure-entropy":
+        assert np.max(np.abs(p.rho_bar / p.rho - 1)) > 0.1    # rho_bar really differs from rho
+
+
+def test_conduction_flows_from_hot_to_cold_at_a_pressure_jump():
+    """u = 1 | 4 at equal density and rest: the conductive du/dt heats the cold side, cools the hot
+    side, conserves sum m u exactly, and vanishes without the pressure jump (the limiter)."""
+    pos = lattice(np.zeros(3), [1.0, 0, 0], [128, 0, 0])
+    period = np.array([1.0, 0, 0])
+    u = np.where((pos[:, 0] > 0.25) & (pos[:, 0] < 0.75), 4.0, 1.0)
+    p, t, hy = _state(pos, np.full(128, 1 / 128), u, period, dim=1, n_ngb=5.0,
+                      conductivity=0.25)
+    hot = (p.pos[:, 0] > 0.25) & (p.pos[:, 0] < 0.75)
+    du = hy.du_visc
+    assert np.sum(p.mass[hot] * du[hot]) < 0 < np.sum(p.mass[~hot] * du[~hot])
+    scale = np.max(np.abs(du))
+    assert np.all(du[hot] < 1e-6 * scale) and np.all(du[~hot] > -1e-6 * scale)
+    assert abs(np.sum(p.mass * du)) < 1e-12 * np.sum(p.mass * np.abs(du))
+    p2, _, hy2 = _state(pos, np.where(u > 2, 0.25, 1.0) / 128, u, period, dim=1, n_ngb=5.0,
+                        conductivity=0.25)      # rho x4 on the hot side: P is uniform
+    assert np.max(np.abs(hy2.du_visc)) < 1e-5 * scale            # achieved: 6e-8

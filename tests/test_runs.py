@@ -48,7 +48,10 @@ def test_sod_1d(tmp_path, scheme, individual):
     l1 = riemann_l1(parts, hdr, *SOD, 1.4, 1.0, (0.6, 1.5))
     assert l1 < 0.010, l1
     e = _energy(run / "output")
-    assert abs(e["total"][-1] / e["total"][0] - 1) < 5e-4
+    # a few times what the scheme achieves (max |dE/E| 7e-5 with individual steps, 3e-6 with
+    # one global step); without the grad-h terms it is 5.6e-4
+    dE = np.max(np.abs(e["total"] / e["total"][0] - 1))
+    assert dE < (2e-4 if individual else 1e-5), dE
     steps = np.genfromtxt(run / "output" / "timesteps.csv", delimiter=",", names=True,
                           dtype=None, encoding="utf-8")
     pscale = np.sum(parts.mass) * np.max(np.abs(parts.vel))
@@ -68,7 +71,7 @@ def test_sod_1d_with_conductivity_conserves_energy(tmp_path, scheme):
     parts, hdr = read_snapshot(run / "output" / "snapshot_001.hdf5")
     assert riemann_l1(parts, hdr, *SOD, 1.4, 1.0, (0.6, 1.5)) < 0.010
     e = _energy(run / "output")
-    assert abs(e["total"][-1] / e["total"][0] - 1) < 3e-4
+    assert np.max(np.abs(e["total"] / e["total"][0] - 1)) < 2e-4      # achieved: 7e-5
 
 
 def _sod3d(tmp_path, *extra):
@@ -81,21 +84,25 @@ def _sod3d(tmp_path, *extra):
 def test_sod_3d_conserves_and_converges(tmp_path):
     run, parts, hdr = _sod3d(tmp_path)
     l1 = riemann_l1(parts, hdr, *SOD, 1.4, 1.0, (0.6, 1.5))
-    assert l1 < 0.03, l1
+    assert l1 < 0.025, l1                                   # achieved 0.015
     e = _energy(run / "output")
-    assert abs(e["total"][-1] / e["total"][0] - 1) < 5e-3
+    assert np.max(np.abs(e["total"] / e["total"][0] - 1)) < 1.5e-4     # achieved 4e-5
     # momentum scale: total mass times the largest velocity
     pscale = np.sum(parts.mass) * np.max(np.abs(parts.vel))
     assert np.max(np.abs(np.column_stack([e["px"], e["py"], e["pz"]]))) < 1e-6 * pscale
 
 
-def test_sod_3d_unequal_masses_close_to_equal_masses(tmp_path):
+def test_sod_3d_unequal_masses_against_the_exact_solution(tmp_path):
+    """Equal spacing on both sides: masses differ by the density ratio 8 across the contact."""
     _, p_eq, h_eq = _sod3d(tmp_path / "eq")
-    _, p_un, h_un = _sod3d(tmp_path / "un", "ics.spacing=equal")
-    assert np.ptp(p_un.mass) > 0            # the masses really differ (ratio 8)
+    run, p_un, h_un = _sod3d(tmp_path / "un", "ics.spacing=equal")
+    assert np.max(p_un.mass) / np.min(p_un.mass) == pytest.approx(8.0)
     l1_eq = riemann_l1(p_eq, h_eq, *SOD, 1.4, 1.0, (0.6, 1.5))
     l1_un = riemann_l1(p_un, h_un, *SOD, 1.4, 1.0, (0.6, 1.5))
+    assert l1_un < 0.02, l1_un                              # achieved 0.0115
     assert l1_un < 1.5 * l1_eq, (l1_un, l1_eq)
+    e = _energy(run / "output")
+    assert np.max(np.abs(e["total"] / e["total"][0] - 1)) < 2.5e-4     # achieved 8.9e-5
 
 
 def test_sedov_3d_small(tmp_path):
@@ -152,10 +159,12 @@ def test_noh_2d_post_shock_density_and_shock_position(tmp_path):
     _run(run)
     parts, hdr = read_snapshot(run / "output" / "snapshot_001.hdf5")
     m = noh_metrics(parts, hdr)
-    assert abs(m["rho_post"] / 16.0 - 1) < 0.2, m["rho_post"]
-    assert abs(m["r_shock"] / 0.2 - 1) < 0.15, m["r_shock"]
+    # achieved at 40^2: rho_post 14.27 (wall heating lowers it at this resolution), r_shock
+    # 0.2145, |dE/E| 1.8e-4
+    assert 13.6 < m["rho_post"] < 16.0, m["rho_post"]
+    assert abs(m["r_shock"] / 0.2 - 1) < 0.1, m["r_shock"]
     e = _energy(run / "output")
-    assert abs(e["total"][-1] / e["total"][0] - 1) < 2e-3
+    assert np.max(np.abs(e["total"] / e["total"][0] - 1)) < 5e-4
 
 
 def test_dt_min_stops_the_run_with_a_crash_snapshot(tmp_path):

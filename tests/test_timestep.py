@@ -68,7 +68,7 @@ def test_limiter_neighbour_loops_equal_brute_force(periodic):
     ts.flag_wakeups(*targs, pos, h, bins, active, period, np.ones(n, bool), wake, sources)
     want = np.zeros(n, bool)
     for i in np.nonzero(sources)[0]:
-        want |= ngb[i] & ~active & (bins < bins[i] - ts.LIMITER_DELTA)
+        want |= ngb[i] & ~active & (bins < bins[i] - 2)        # steps more than 4x longer
     assert want.sum() > 10
     np.testing.assert_array_equal(wake, want)
 
@@ -154,7 +154,8 @@ def test_constant_acceleration_is_integrated_exactly_through_wake_ups():
     # particles; a wrong or missing kick correction errs by up to g dt_max / 2 = 1.4e-3
     err = np.max(np.abs(p.vel - g * it.t))
     assert err < 1e-2 * np.linalg.norm(g) * (1 / 128) / 2, err
-    # the limiter holds: no neighbour of particle 1 is more than 2 bins above it
+    # the limiter holds: no neighbour of particle 1 is more than 2 bins above it (a step at
+    # most 4x longer, Saitoh & Makino 2009)
     k = int(np.nonzero(p.ids == 1)[0][0])
     assert p.time_bin[k] == 7                            # 1/4096 = T / 2^7
     d = p.pos - p.pos[k]
@@ -162,7 +163,7 @@ def test_constant_acceleration_is_integrated_exactly_through_wake_ups():
     r = np.sqrt((d ** 2).sum(1))
     ngb = r < np.maximum(p.h, p.h[k])
     assert ngb.sum() > 40
-    assert p.time_bin[ngb].min() >= 7 - ts.LIMITER_DELTA
+    assert p.time_bin[ngb].min() == 7 - 2
 
 
 def _wave(m=64, amp=1e-3):
