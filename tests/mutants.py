@@ -6,9 +6,9 @@
 
 Each mutant is one text edit (file, original, replacement) applied to a fresh copy of this
 checkout's files as they are now (tracked and untracked, not ignored ones).  The suite runs on the
-copy (`pytest -x`, the tests meant to catch it first, then all of tests/), with its own numba
-cache; a mutant is caught when a test fails.  Prints the table mutant -> first failing test and
-exits 1 if any mutant survives.  A new physics module adds its mistakes here;
+copy (`pytest -x`, the tests meant to catch it first, then all of tests/ but the two that
+edit source text), with its own numba cache; a mutant is caught when a test fails.  Prints the
+table mutant -> first failing test and exits 1 if any mutant survives.  A new physics module adds its mistakes here;
 tests/test_mutants.py checks in the default suite that every edit still applies.
 """
 from __future__ import annotations
@@ -35,6 +35,8 @@ class Mutant(NamedTuple):
     first: tuple         # test files or node ids run first
 
 
+# tests of the harness and of the cache edit source text, not physics: not counted
+IGNORE = ("--ignore=tests/test_mutants.py", "--ignore=tests/test_cache.py")
 H, T, P = "tests/test_hydro.py", "tests/test_timestep.py", "tests/test_physics.py"
 L = "tests/test_lagrangian.py"
 
@@ -127,22 +129,23 @@ def run_mutant(name: str, work: Path, files: list[str], timeout: float) -> tuple
     apply(mutant, copy)
     env = dict(os.environ, PYTHONPATH=str(copy), GALSPH_CACHE_DIR=str(work / "cache"),
                NUMBA_NUM_THREADS="1")
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-rfE",
-           *mutant.first, "tests"]
     t0 = time.time()
-    try:
-        res = subprocess.run(cmd, cwd=copy, env=env, capture_output=True, text=True,
-                             timeout=timeout)
-    except subprocess.TimeoutExpired:
-        return "timeout", f"suite not done in {timeout:.0f} s", time.time() - t0
-    wall = time.time() - t0
-    failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", res.stdout, re.M)
-    if res.returncode == 1 and failed:
-        shutil.rmtree(copy, ignore_errors=True)
-        return "caught", failed[0], wall
-    if res.returncode == 0:
-        return "SURVIVED", "every test passed", wall
-    return "error", f"pytest exit {res.returncode}: " + res.stdout.strip()[-300:], wall
+    for tests in (mutant.first, ("tests",)):          # pytest would merge them into one order
+        cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-rfE",
+               *IGNORE, *tests]
+        try:
+            res = subprocess.run(cmd, cwd=copy, env=env, capture_output=True, text=True,
+                                 timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return "timeout", f"{' '.join(tests)} not done in {timeout:.0f} s", time.time() - t0
+        failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", res.stdout, re.M)
+        if res.returncode == 1 and failed:
+            shutil.rmtree(copy, ignore_errors=True)
+            return "caught", failed[0], time.time() - t0
+        if res.returncode != 0:
+            return "error", f"pytest exit {res.returncode}: " + res.stdout.strip()[-300:], \
+                time.time() - t0
+    return "SURVIVED", "every test passed", time.time() - t0
 
 
 def main(argv=None) -> int:
