@@ -19,6 +19,8 @@ import tomli_w
 from .io.atomic import atomic_text
 
 REQUIRED = object()
+INT64 = 2 ** 63 - 1          # the largest integer TOML (and an HDF5 attribute) holds
+MAX_OUTPUTS = 100000         # output times a run may have ([output] interval)
 
 
 class ConfigError(ValueError):
@@ -43,18 +45,24 @@ class Key:
         if self.kind == "table":
             return "a table with keys " + ", ".join(self.table)
         what = {"float": "a number", "int": "an integer", "bool": "true or false",
-                "str": "a string", "floats": "a list of numbers"}[self.kind]
+                "str": "a string without control characters",
+                "floats": "a list of numbers"}[self.kind]
         if self.length is not None:
             counts = [str(n) for n in self.length]
             what = "a list of " + (" or ".join(counts) if len(counts) < 3 else
                                    ", ".join(counts[:-1]) + " or " + counts[-1]) + " numbers"
-        if self.min is not None and self.max is not None:
-            what += f" in {'(' if self.exclusive_min else '['}{self.min:g}, {self.max:g}]"
-        elif self.min is not None:
-            what += f" {'>' if self.exclusive_min else '>='} {self.min:g}"
-        elif self.max is not None:
-            what += f" <= {self.max:g}"
+        lo, hi = (_bound(b, self.kind) for b in (self.min, self.max))
+        if lo is not None and hi is not None:
+            what += f" in {'(' if self.exclusive_min else '['}{lo}, {hi}]"
+        elif lo is not None:
+            what += f" {'>' if self.exclusive_min else '>='} {lo}"
+        elif hi is not None:
+            what += f" <= {hi}"
         return what
+
+
+def _bound(b, kind):
+    return None if b is None else str(int(b)) if kind == "int" else f"{b:g}"
 
 
 def _num(lo=None, hi=None, default=REQUIRED, excl=False, kind="float", help=""):
@@ -68,7 +76,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "periodic": Key("bool", True),
         "t_begin": _num(0.0, default=0.0),
         "t_end": _num(0.0, excl=True),
-        "seed": _num(0, default=42, kind="int"),
+        "seed": _num(0, INT64, default=42, kind="int"),
     },
     "units": {
         "length_in_cm": _num(0.0, excl=True, default=3.085677580962325e21),
@@ -115,7 +123,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "opening": Key("str", "bh", choices=("bh", "relative")),
         "theta": _num(0.0, 2.0, default=0.7, excl=True),
         "err_tol_force": _num(0.0, 1.0, default=0.005, excl=True),
-        "pm_mesh": _num(0, 4096, default=0, kind="int",
+        "pm_mesh": _num(0, 1024, default=0, kind="int",
                         help="TreePM mesh cells per side in periodic boxes (0 = the power of "
                              "two >= N^(1/3), at least 16)"),
         "softening": Key("table", {"gas": 0.0, "dm": 0.0, "stars": 0.0},
@@ -128,7 +136,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "interval": _num(0.0, default=0.0, help="0 = only the listed times and t_end"),
         "directory": Key("str", "output"),
         "basename": Key("str", "snapshot"),
-        "energy_every": _num(1, default=1, kind="int"),
+        "energy_every": _num(1, INT64, default=1, kind="int"),
         "progress": Key("bool", True, help="progress line on the terminal (also --quiet)"),
     },
     "potential": {
@@ -145,17 +153,17 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "on": Key("bool", False, help="solenoidal Ornstein-Uhlenbeck driving (periodic 3D cube)"),
         "acceleration": _num(0.0, default=0.2, excl=True, help="rms of each Cartesian component of the field (rms |a| is sqrt(3) "
                              "times this)"),
-        "k_min": _num(0.0, default=1.0, excl=True, help="driven |n| range, k = 2 pi n / L"),
-        "k_max": _num(0.0, default=3.0, excl=True),
+        "k_min": _num(0.0, 32.0, default=1.0, excl=True, help="driven |n| range, k = 2 pi n / L"),
+        "k_max": _num(0.0, 32.0, default=3.0, excl=True),
         "t_corr": _num(0.0, default=1.0, excl=True, help="correlation time of the OU process"),
         "dt_update": _num(0.0, default=0.01, excl=True, help="the field changes at multiples "
                                                              "of this"),
-        "seed": _num(0, default=1, kind="int"),
+        "seed": _num(0, INT64, default=1, kind="int"),
     },
     "restart": {
         "every_minutes": _num(0.0, default=60.0, help="checkpoint every this many minutes of "
                                                      "wall time (0 = never)"),
-        "every_steps": _num(0, default=0, kind="int", help="checkpoint every this many steps "
+        "every_steps": _num(0, INT64, default=0, kind="int", help="checkpoint every this many steps "
                                                            "(0 = never)"),
         "keep": _num(1, 1000, default=2, kind="int", help="newest checkpoints kept"),
         "max_run_time": _num(0.0, default=0.0, help="wall-clock hours this process may run: "
@@ -173,9 +181,23 @@ ICS_SECTION = "ics"
 def _check(value, key: Key, section: str, name: str, file: str):
     """Validate one value against its Key; returns the normalised value."""
     where = f"[{section}] {name}"
-    def fail(got=None):
-        shown = _toml_repr(value) if got is None else got
+    given = value
+
+    def fail():
+        shown = _toml_repr(given)
+        if len(shown) > 80:
+            shown = shown[:60] + f"... ({len(shown)} characters)"
         raise ConfigError(f"{file}: {where} = {shown}: must be {key.allowed()}")
+
+    def number(v):
+        """v as a finite float, or None if it is no number (bool, text, ...) or out of range."""
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            return None
+        try:
+            v = float(v)
+        except OverflowError:          # an integer beyond the float range
+            return None
+        return v if math.isfinite(v) else None
 
     k = key.kind
     if k == "bool":
@@ -186,24 +208,20 @@ def _check(value, key: Key, section: str, name: str, file: str):
         if isinstance(value, bool) or not isinstance(value, int):
             fail()
     elif k == "float":
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if number(value) is None:
             fail()
-        value = float(value)
-        if not math.isfinite(value):
-            fail()
+        value = number(value)
     elif k == "str":
-        if not isinstance(value, str):
+        if not isinstance(value, str) or not value.isprintable():
             fail()
     elif k == "floats":
-        if not isinstance(value, list) or any(
-                isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
+        if not isinstance(value, list):
             fail()
-        value = [float(v) for v in value]
-        if key.length is not None and len(value) not in key.length:
+        floats = [number(v) for v in value]
+        if None in floats or (key.length is not None and len(floats) not in key.length):
             fail()
+        value = floats
         for v in value:
-            if not math.isfinite(v):
-                fail()
             if key.min is not None and (v < key.min or (key.exclusive_min and v == key.min)):
                 fail()
             if key.max is not None and v > key.max:
@@ -241,7 +259,8 @@ def _toml_repr(value) -> str:
 def parse_section(raw: dict, schema: dict[str, Key], file: str, section: str) -> dict:
     """Values of one section with defaults filled in; raises ConfigError on any bad key."""
     if not isinstance(raw, dict):
-        raise ConfigError(f"{file}: [{section}] must be a table")
+        raise ConfigError(f"{file}: {section} = {_toml_repr(raw)}: must be a table [{section}] "
+                          "with keys " + ", ".join(schema))
     out = {}
     for name, value in raw.items():
         if name not in schema:
@@ -281,16 +300,26 @@ def read_toml(path: Path) -> dict:
             return tomllib.load(f)
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, ValueError) as exc:    # also: not UTF-8, a huge integer
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot be read ({exc.strerror})") from None
 
 
 def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
     """Validate a parsed TOML document (plus `section.key` overrides) into a Config."""
     raw = {k: (dict(v) if isinstance(v, dict) else v) for k, v in raw.items()}
-    for dotted, value in (overrides or {}).items():
-        sec, _, key = dotted.partition(".")
-        raw.setdefault(sec, {})[key] = value
+    for dotted, value in (overrides or {}).items():     # section.key or section.table.key
+        *path, key = dotted.split(".")
+        table = raw
+        for i, name in enumerate(path):
+            inner = table.setdefault(name, {})
+            if not isinstance(inner, dict):
+                raise ConfigError(f"{file}: --set {dotted}: [{'.'.join(path[:i + 1])}] is "
+                                  f"{_toml_repr(inner)}, not a table")
+            table[name] = inner = dict(inner)
+            table = inner
+        table[key] = value
     for name in raw:
         if name not in SCHEMA and name != ICS_SECTION:
             raise ConfigError(f"{file}: unknown section [{_toml_repr(name)[1:-1]}]; allowed sections: "
@@ -316,6 +345,15 @@ def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
         if not sim["t_begin"] <= t <= sim["t_end"]:
             raise ConfigError(f"{file}: [output] times contains {t:g}: must be in "
                               f"[t_begin, t_end] = [{sim['t_begin']:g}, {sim['t_end']:g}]")
+    out = sections["output"]
+    span = sim["t_end"] - sim["t_begin"]
+    if out["interval"] > 0 and span / out["interval"] > MAX_OUTPUTS:
+        raise ConfigError(f"{file}: [output] interval = {out['interval']:g}: gives "
+                          f"{span / out['interval']:.3g} snapshots in [t_begin, t_end]; must be "
+                          f">= (t_end - t_begin) / {MAX_OUTPUTS} = {span / MAX_OUTPUTS:.3g}")
+    if not out["basename"] or "/" in out["basename"] or out["basename"] in (".", ".."):
+        raise ConfigError(f"{file}: [output] basename = {_toml_repr(out['basename'])}: must be "
+                          "a file name (not empty, no '/')")
     grav = sections["gravity"]
     if grav["on"] and grav["softening"]["gas"] <= 0:
         raise ConfigError(f"{file}: [gravity] softening.gas = {grav['softening']['gas']:g}: must "

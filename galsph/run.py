@@ -78,22 +78,44 @@ def configure(rundir: Path, overrides: dict | None = None, raw: dict | None = No
                      h_tolerance=hyd["h_tolerance"],
                      h_max_iterations=hyd["h_max_iterations"], h_min=hyd["h_min"],
                      h_max=hyd["h_max"] or np.inf)
+    with np.errstate(all="ignore"):
+        u_floor = units.u_from_temperature(hyd["min_temperature"], hyd["mean_molecular_weight"],
+                                           hyd["gamma"]) if hyd["min_temperature"] > 0 else 0.0
+    if not np.isfinite(u_floor):
+        raise ConfigError(f"{cfile}: [hydro] min_temperature = {hyd['min_temperature']:g}: with "
+                          f"mean_molecular_weight = {hyd['mean_molecular_weight']:g} it gives "
+                          "an infinite energy floor; must be smaller")
     s = Setup(cfg, dict(cfg.ics), hp, period, box)
     s.sources = make_sources(cfg, dim, box)
     return s
 
 
 def make_sources(cfg, dim, box) -> dict:
-    """The configured physics modules: {section name: source term}."""
+    """The configured physics modules: {section name: source term}.  A factory rejects values
+    that only fail together (ValueError "key = value: must be ..."), reported as [section]."""
     from galsph.physics import MODULES      # registry read by the run layer only (DESIGN §1)
     ctx = {"dim": dim, "box": box, "G_physical": units.G_CODE,
-           "t_begin": cfg.simulation["t_begin"]}
+           "t_begin": cfg.simulation["t_begin"], "t_end": cfg.simulation["t_end"]}
     out = {}
     for name, factory in MODULES.items():
-        src = factory(getattr(cfg, name), ctx)
+        try:
+            src = factory(getattr(cfg, name), ctx)
+        except ValueError as exc:
+            raise ConfigError(f"{cfg.file}: [{name}] {exc}") from None
         if src is not None:
             out[name] = src
     return out
+
+
+def ics_params(ics: dict, cfile) -> tuple[str, dict]:
+    """The [ics] problem name and its parameters, validated against the problem's schema."""
+    problems = _problems()
+    name = ics.get("problem")
+    if not isinstance(name, str) or name not in problems:
+        given = "is required" if name is None else f"= {cfgmod._toml_repr(name)}:"
+        raise ConfigError(f"{cfile}: [ics] problem {given} must be one of "
+                          + ", ".join(f'"{k}"' for k in problems))
+    return name, cfgmod.parse_section(ics, problems[name][0], str(cfile), "ics")
 
 
 def build_ics(s: Setup, rundir: Path) -> None:
@@ -101,13 +123,11 @@ def build_ics(s: Setup, rundir: Path) -> None:
     cfile = Path(rundir) / "config.toml"
     cfg = s.config
     from galsph.ics.file import ICFileError
-    problems = _problems()
-    name = s.ics.get("problem")
-    if name not in problems:
-        raise ConfigError(f"{cfile}: [ics] problem = {cfgmod._toml_repr(name)}: must be one of "
-                          + ", ".join(f'"{k}"' for k in problems))
-    schema, make = problems[name]
-    s.ics = cfgmod.parse_section(s.ics, schema, str(cfile), "ics")
+    from galsph.ics.lattice import MAX_PARTICLES, TooManyParticles
+    name, s.ics = ics_params(s.ics, cfile)
+    make = _problems()[name][1]
+    given = ", ".join(f"{k} = {cfgmod._toml_repr(cfgmod.plain(v))}" for k, v in cfg.ics.items()
+                      if k != "problem")
     sim = cfg.simulation
     dim = s.hydro_params.dim
     ctx = {"dim": dim, "box": s.box, "gamma": s.hydro_params.gamma, "n_ngb": s.hydro_params.n_ngb,
@@ -115,11 +135,23 @@ def build_ics(s: Setup, rundir: Path) -> None:
            "period": s.period, "scheme": s.hydro_params.scheme,
            "potential": s.sources.get("potential")}
     try:
-        parts = make(s.ics, ctx)
+        with np.errstate(all="ignore"):                 # check_particles names what went wrong
+            parts = make(s.ics, ctx)
     except ICFileError as exc:                          # names the IC file itself
         raise ConfigError(str(exc)) from None
+    except TooManyParticles as exc:
+        raise ConfigError(f"{cfile}: [ics] problem = \"{name}\" ({given}) with [simulation] "
+                          f"box_size = {cfgmod._toml_repr(sim['box_size'])}: would make {exc} "
+                          f"particles; at most {MAX_PARTICLES} are allowed") from None
     except ValueError as exc:
         raise ConfigError(f"{cfile}: [ics] {exc}") from None
+    except MemoryError:
+        raise ConfigError(f"{cfile}: [ics] problem = \"{name}\" ({given}): not enough memory "
+                          "for these initial conditions") from None
+    except ArithmeticError as exc:                      # a value too large or too small
+        raise ConfigError(f"{cfile}: [ics] problem = \"{name}\" ({given}): no usable initial "
+                          f"conditions from these values ({exc.__class__.__name__}: {exc}); a "
+                          "value is too large or too small") from None
     thermal = {k: parts.extra.pop(k) for k in ("u", "A") if k in parts.extra}
     if len(thermal) != 1:
         raise RuntimeError(f"IC generator {name!r} must set exactly one of extra['u'], extra['A']")
@@ -128,7 +160,8 @@ def build_ics(s: Setup, rundir: Path) -> None:
         source = Path(s.ics["path"]) if Path(s.ics["path"]).is_absolute() else \
             Path(rundir) / s.ics["path"]
     try:
-        check_particles(parts, thermal, dim=dim, box=s.box, periodic=sim["periodic"])
+        with np.errstate(all="ignore"):
+            check_particles(parts, thermal, dim=dim, box=s.box, periodic=sim["periodic"])
     except ValueError as exc:
         raise ConfigError(f"{source}: {exc}") from None
     if float(np.max(parts.h)) >= periodic_h_limit(s.period):
@@ -154,6 +187,8 @@ def snapshot_start(cfile: Path, snap: Path) -> dict:
     """The raw config of a run restarted from a snapshot: [ics] from the file, t_begin = its
     Time, output times before it dropped (as GADGET does for a restart from a snapshot)."""
     raw = cfgmod.read_toml(cfile)
+    if not all(isinstance(raw.get(k, {}), dict) for k in ("simulation", "output")):
+        return raw                      # from_dict names the section that is not a table
     if not snap.is_file():
         raise ConfigError(f"{snap}: no such snapshot file")
     try:

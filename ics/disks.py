@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from galsph.config import Key
+from galsph.config import INT64, Key
 from galsph.particles import Particles
 
-from .lattice import support_radius
+from .lattice import check_count, support_radius
 
 KEPLERIAN_SCHEMA = {
     "problem": Key("str", "keplerian"),
@@ -20,8 +20,8 @@ KEPLERIAN_SCHEMA = {
     "sigma": Key("float", 1.0, min=0.0, exclusive_min=True, help="surface density"),
     "P": Key("float", 1e-6, min=0.0, exclusive_min=True, help="pressure (cold: c << v_phi)"),
     "resolution": Key("int", 32, min=4, max=100000, help="rings per unit radius"),
-    "seed": Key("int", 0, min=0, help="ring phases are random with this seed (0: golden-angle "
-                                      "offsets)"),
+    "seed": Key("int", 0, min=0, max=INT64, help="ring phases are random with this seed "
+                                                 "(0: golden-angle offsets)"),
 }
 
 
@@ -39,6 +39,7 @@ def make_keplerian(params, ctx) -> Particles:
     if r_out <= r_in:
         raise ValueError(f"r_out = {r_out:g}: must be > r_in = {r_in:g}")
     a = 1.0 / params["resolution"]
+    check_count(np.pi * (r_out ** 2 - r_in ** 2) / a ** 2)
     n_rings = max(1, int(round((r_out - r_in) / a)))
     a = (r_out - r_in) / n_rings
     rng = np.random.default_rng(params["seed"]) if params["seed"] else None

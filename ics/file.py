@@ -44,6 +44,8 @@ def make_file(params, ctx):
     path = Path(params["path"])
     if not path.is_absolute():
         path = Path(ctx.get("rundir", ".")) / path
+    if path.is_dir():
+        raise ICFileError(f"{path}: is a directory, not an HDF5 IC file ([ics] path)")
     if not path.is_file():
         raise ICFileError(f"{path}: no such IC file")
     try:

@@ -12,7 +12,7 @@ import numpy as np
 from galsph.config import Key
 from galsph.particles import Particles
 
-from .lattice import LATTICES, block, support_radius
+from .lattice import LATTICES, block, check_count, support_radius
 
 _POS = {"min": 0.0, "exclusive_min": True}
 
@@ -137,6 +137,7 @@ def _rows(params, box, res):
     Lx, Ly = box[0], box[1]
     rho_ref = min(params["rho_in"], params["rho_out"])
     a = 1.0 / res
+    check_count(Lx * Ly / a ** 2 * max(params["rho_in"], params["rho_out"]) / rho_ref)
     pos, mass = [], []
     fine = np.linspace(0.0, 1.0, 4001)
     for q in range(4):                      # quarters: interfaces at 1/4 and 3/4 are row gaps

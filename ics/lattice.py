@@ -6,6 +6,17 @@ import numpy as np
 from galsph import kernels
 
 LATTICES = ("cubic", "bcc", "glass")
+MAX_PARTICLES = 10 ** 8      # more would not fit in memory (about 250 bytes per particle)
+
+
+class TooManyParticles(ValueError):
+    """The parameters ask for more than MAX_PARTICLES particles (str: the count)."""
+
+
+def check_count(n):
+    """Raise TooManyParticles unless the (float) particle count n is at most MAX_PARTICLES."""
+    if not n <= MAX_PARTICLES:                  # also nan, inf
+        raise TooManyParticles(f"{n:.3g}")
 
 
 def lattice(lo, hi, counts, kind="cubic"):
@@ -40,6 +51,8 @@ def points_per_cell(kind: str) -> int:
 def block(lo, hi, spacing, dim, kind):
     """Lattice filling [lo, hi) with cells of about `spacing` (counts rounded per axis), or a
     glass at that mean spacing (kind "glass", ics/glass.py).  Returns (points, volume each)."""
+    check_count(np.prod([max(1.0, (hi[k] - lo[k]) / spacing) for k in range(dim)])
+                * (1 if kind == "glass" else points_per_cell(kind)))
     if kind == "glass":
         from .glass import tiled
         return tiled(lo, hi, spacing, dim)

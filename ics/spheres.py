@@ -30,7 +30,8 @@ PLUMMER_SCHEMA = {
 
 EVRARD_SCHEMA = {
     "problem": Key("str", "evrard"),
-    "n": Key("int", 100000, min=100, max=100000000, help="about this many particles"),
+    "n": Key("int", 100000, min=100, max=50000000,
+             help="about this many particles (cut from a lattice of 1.9 n points)"),
     "R": Key("float", 1.0, min=0.0, exclusive_min=True),
     "M": Key("float", 1.0, min=0.0, exclusive_min=True),
     "u": Key("float", 0.05, min=0.0, exclusive_min=True,

@@ -106,9 +106,17 @@ class Driving:
         self.m = int(s["m"][0])
 
 
+MAX_UPDATES = 10 ** 7     # field updates per run (each draws and projects every mode)
+
+
 def from_config(section, ctx):
     if not section["on"]:
         return None
+    span = ctx.get("t_end", 0.0) - ctx.get("t_begin", 0.0)
+    if span / section["dt_update"] > MAX_UPDATES:
+        raise ValueError(f"dt_update = {section['dt_update']:g}: gives "
+                         f"{span / section['dt_update']:.3g} field updates in [t_begin, t_end]; "
+                         f"must be >= (t_end - t_begin) / {MAX_UPDATES} = {span / MAX_UPDATES:.3g}")
     box = np.asarray(ctx["box"])
     return Driving(float(box.max()), section["acceleration"], section["k_min"],
                    section["k_max"], section["t_corr"], section["dt_update"], section["seed"],
