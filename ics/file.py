@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from galsph.config import REQUIRED, Key
+from galsph.config import REQUIRED, Key, _toml_repr
 from galsph.io.snapshot import read_snapshot
 
 FILE_SCHEMA = {
@@ -44,10 +44,10 @@ def make_file(params, ctx):
     path = Path(params["path"])
     if not path.is_absolute():
         path = Path(ctx.get("rundir", ".")) / path
-    if path.is_dir():
-        raise ICFileError(f"{path}: is a directory, not an HDF5 IC file ([ics] path)")
-    if not path.is_file():
-        raise ICFileError(f"{path}: no such IC file")
+    if not path.is_file():                      # reported as [ics] of the config file
+        what = "is a directory" if path.is_dir() else "no such file"
+        raise ValueError(f"path = {_toml_repr(params['path'])}: {what} ({path}); must be an "
+                         "HDF5 IC file, relative to the run directory or absolute")
     try:
         parts, hdr = read_snapshot(path)
     except OSError as exc:
