@@ -140,9 +140,11 @@ def build_ics(s: Setup, rundir: Path) -> None:
     except ICFileError as exc:                          # names the IC file itself
         raise ConfigError(str(exc)) from None
     except TooManyParticles as exc:
-        raise ConfigError(f"{cfile}: [ics] problem = \"{name}\" ({given}) with [simulation] "
-                          f"box_size = {cfgmod._toml_repr(sim['box_size'])}: would make {exc} "
-                          f"particles; at most {MAX_PARTICLES} are allowed") from None
+        key = "resolution" if "resolution" in s.ics else "problem"
+        raise ConfigError(f"{cfile}: [ics] {key} = {cfgmod._toml_repr(s.ics[key])}: would make "
+                          f"{exc} particles with [simulation] box_size = "
+                          f"{cfgmod._toml_repr(sim['box_size'])} and [ics] {given}; must give at "
+                          f"most {MAX_PARTICLES}") from None
     except ValueError as exc:
         raise ConfigError(f"{cfile}: [ics] {exc}") from None
     except MemoryError:

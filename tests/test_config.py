@@ -417,7 +417,7 @@ LATE = {
                                '[ics] path = ".": is a directory'),
     "IC file missing": ("sod_1d", {"problem": "file", "path": "none.hdf5"}, [],
                         '[ics] path = "none.hdf5": no such file'),
-    "1e15 particles": ("sod", None, ["--set", "ics.resolution=100000"], "would make 3.12e+13 particles; at most 100000000"),
+    "1e15 particles": ("sod", None, ["--set", "ics.resolution=100000"], "[ics] resolution = 100000: would make 3.12e+13 particles"),
     "1e300 cells": ("sod", None, ["--set", "simulation.box_size=[1e300, 1e300, 1e300]"],
                     "would make inf"),
     "ring of 1e12": ("keplerian", None, ["--set", "ics.r_out=1e12"], "would make 3.22e+27"),
