@@ -3,6 +3,7 @@
     python tests/mutants.py                 # every mutant, two at a time (~1 h on 2 cores)
     python tests/mutants.py NAME [NAME ...]  # some of them
     python tests/mutants.py --list
+    python tests/mutants.py --every NAME    # every test of its own files that catches it
 
 Each mutant is one text edit (file, original, replacement) applied to a fresh copy of this
 checkout's files as they are now (tracked and untracked, not ignored ones).  The suite runs on the
@@ -121,8 +122,10 @@ def make_copy(dst: Path, files: list[str]) -> None:
         (dst / "galsph" / sub).symlink_to(Path("..") / sub)
 
 
-def run_mutant(name: str, work: Path, files: list[str], timeout: float) -> tuple[str, str, float]:
-    """(verdict, first failing test or note, seconds) for one mutant."""
+def run_mutant(name: str, work: Path, files: list[str], timeout: float,
+               every: bool = False) -> tuple[str, str, float]:
+    """(verdict, first failing test or note, seconds) for one mutant; every: run only the
+    mutant's own tests, to the end, and name all that fail."""
     mutant = MUTANTS[name]
     copy = work / re.sub(r"\W+", "_", name)
     make_copy(copy, files)
@@ -130,9 +133,10 @@ def run_mutant(name: str, work: Path, files: list[str], timeout: float) -> tuple
     env = dict(os.environ, PYTHONPATH=str(copy), GALSPH_CACHE_DIR=str(work / "cache"),
                NUMBA_NUM_THREADS="1")
     t0 = time.time()
-    for tests in (mutant.first, ("tests",)):          # pytest would merge them into one order
-        cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-rfE",
-               *IGNORE, *tests]
+    stages = [mutant.first] if every else [mutant.first, ("tests",)]   # pytest would merge them
+    for tests in stages:
+        cmd = [sys.executable, "-m", "pytest", *([] if every else ["-x"]), "-q", "-p",
+               "no:cacheprovider", "-rfE", *IGNORE, *tests]
         try:
             res = subprocess.run(cmd, cwd=copy, env=env, capture_output=True, text=True,
                                  timeout=timeout)
@@ -141,7 +145,7 @@ def run_mutant(name: str, work: Path, files: list[str], timeout: float) -> tuple
         failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", res.stdout, re.M)
         if res.returncode == 1 and failed:
             shutil.rmtree(copy, ignore_errors=True)
-            return "caught", failed[0], time.time() - t0
+            return "caught", ", ".join(failed) if every else failed[0], time.time() - t0
         if res.returncode != 0:
             return "error", f"pytest exit {res.returncode}: " + res.stdout.strip()[-300:], \
                 time.time() - t0
@@ -154,6 +158,8 @@ def main(argv=None) -> int:
     ap.add_argument("--list", action="store_true", help="list the mutants and exit")
     ap.add_argument("--jobs", type=int, default=2, help="mutants run at the same time")
     ap.add_argument("--timeout", type=float, default=3600.0, help="seconds per mutant")
+    ap.add_argument("--every", action="store_true",
+                    help="run each mutant's own tests to the end and list every failing one")
     args = ap.parse_args(argv)
     if args.list:
         for name, m in MUTANTS.items():
@@ -168,7 +174,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="galsph-mutants-") as tmp:
         work = Path(tmp)
         with ThreadPoolExecutor(args.jobs) as pool:
-            jobs = {n: pool.submit(run_mutant, n, work, files, args.timeout) for n in names}
+            jobs = {n: pool.submit(run_mutant, n, work, files, args.timeout, args.every)
+                    for n in names}
             rows = []
             for n, job in jobs.items():
                 verdict, what, wall = job.result()
