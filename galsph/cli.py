@@ -29,7 +29,7 @@ def _overrides(items):
             raise ValueError(f"--set {item!r}: expected section.key=value")
         try:
             out[key] = tomllib.loads(f"v = {value}")["v"]
-        except tomllib.TOMLDecodeError:
+        except ValueError:              # not TOML (or an integer of over 4300 digits)
             out[key] = value
     return out
 

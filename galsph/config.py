@@ -328,7 +328,8 @@ def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
                 for name, schema in SCHEMA.items()}
     ics = raw.get(ICS_SECTION)
     if not isinstance(ics, dict):
-        raise ConfigError(f"{file}: [ics] is required: a table with problem = ... and its "
+        given = "is required" if ics is None else f"= {_toml_repr(ics)}: must be"
+        raise ConfigError(f"{file}: [ics] {given} a table with problem = ... and its "
                           "parameters")
     sim = sections["simulation"]
     if len(sim["box_size"]) != sim["dimensions"]:
