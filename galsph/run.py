@@ -112,7 +112,7 @@ def ics_params(ics: dict, cfile) -> tuple[str, dict]:
     problems = _problems()
     name = ics.get("problem")
     if not isinstance(name, str) or name not in problems:
-        given = "is required" if name is None else f"= {cfgmod._toml_repr(name)}:"
+        given = "is required:" if name is None else f"= {cfgmod._toml_repr(name)}:"
         raise ConfigError(f"{cfile}: [ics] problem {given} must be one of "
                           + ", ".join(f'"{k}"' for k in problems))
     return name, cfgmod.parse_section(ics, problems[name][0], str(cfile), "ics")
