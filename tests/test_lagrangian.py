@@ -133,7 +133,7 @@ def test_viscous_and_conductive_rates_conserve_energy(scheme, dim):
                                        dim, n_ngb)
     eps = 1e-6 * np.mean(p.h) / np.max(np.abs(p.vel))
     dE = (E(eps * p.vel, eps * p.dAdt) - E(-eps * p.vel, -eps * p.dAdt)) / (2 * eps)
-    assert abs(dE + power) < 1e-6 * scale, (dE, -power, scale)
+    assert abs(dE + power) < 1e-8 * scale, (dE, -power, scale)     # achieved: 2e-11 to 7e-10
     zero = np.zeros_like(p.pos)
     dE_A = (E(zero, eps * p.dAdt) - E(zero, -eps * p.dAdt)) / (2 * eps)
-    assert abs(dE_A / heat - 1) < 1e-6, dE_A / heat
+    assert abs(dE_A / heat - 1) < 1e-8, dE_A / heat              # achieved: 4e-12 to 4e-10
