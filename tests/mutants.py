@@ -92,6 +92,13 @@ MUTANTS = {
     "gravity softening support halved": Mutant(
         "galsph/gravity.py", "    if r >= h:\n        rinv = 1.0 / r\n",
         "    h = 0.5 * h\n    if r >= h:\n        rinv = 1.0 / r\n", ("tests/test_gravity.py",)),
+    "cosmology: z = 1/a instead of 1/a - 1": Mutant(
+        "physics/cosmology.py", "np.exp(-np.asarray(x, dtype=float)) - 1.0",
+        "np.exp(-np.asarray(x, dtype=float))", ("tests/test_cosmology.py",)),
+    "cosmology: table slopes of the wrong power": Mutant(
+        "physics/cosmology.py", "CubicHermiteSpline(self.x, K, 1.0 / (np.exp(p * self.x) * Hx))",
+        "CubicHermiteSpline(self.x, K, 1.0 / (np.exp((p + 1) * self.x) * Hx))",
+        ("tests/test_cosmology.py",)),
     "Hernquist field with (r + a)^3": Mutant(
         "physics/potentials.py", "f = -GM / (r * (r + a) ** 2)", "f = -GM / (r * (r + a) ** 3)",
         (P,)),
