@@ -38,24 +38,25 @@ def _kernel(q, kid, dim):
     return W.reshape(q.shape), dW.reshape(q.shape)
 
 
-def _solve_h(r, H, kid, dim, n_ngb):
-    """Newton on kappa_d sum_j sigma w(r_ij/H_i) = N_ngb for every i, to round-off."""
+def _solve_h(r, H, kid, dim, n_ngb, h_min=0.0):
+    """Newton on kappa_d sum_j sigma w(r_ij/H_i) = N_ngb for every i, to round-off; H >= h_min."""
     kappa = kernels.kappa(dim)
+    H = np.maximum(H, h_min)
     for _ in range(100):
         q = r / H[:, None]
         W, dW = _kernel(q, kid, dim)
         N = kappa * W.sum(1)
         dN = -kappa * np.sum(q * dW, axis=1) / H
-        step = (N - n_ngb) / dN
-        H = H - step
+        step = np.where(H > h_min, (N - n_ngb) / dN, 0.0)
+        H = np.maximum(H - step, h_min)
         if np.max(np.abs(step / H)) < 1e-15:
             break
     return H
 
 
-def _thermal_energy(pos, mass, A, H, scheme, kid, dim, n_ngb):
+def _thermal_energy(pos, mass, A, H, scheme, kid, dim, n_ngb, h_min=0.0):
     r = _separations(pos, dim)
-    H = _solve_h(r, H, kid, dim, n_ngb)
+    H = _solve_h(r, H, kid, dim, n_ngb, h_min)
     W = _kernel(r / H[:, None], kid, dim)[0] / H[:, None] ** dim
     if scheme == "pressure-entropy":
         x = mass * A ** (1.0 / GAMMA)
@@ -87,7 +88,7 @@ def _code_state(pos, vel, mass, A, scheme, dim, n_ngb, **kw):
     t = tree.build(p.pos, p.h, period)
     hy = Hydro(HydroParams(scheme=scheme, dim=dim, n_ngb=n_ngb, gamma=GAMMA, **kw), period)
     hy.init_entropy(p, t, A=p.extra["A"])
-    p.h[:] = _solve_h(_separations(p.pos, dim), p.h.copy(), 0, dim, n_ngb)
+    p.h[:] = _solve_h(_separations(p.pos, dim), p.h.copy(), 0, dim, n_ngb, kw.get("h_min", 0.0))
     tree.refit_hmax(t, p.h)
     everyone = np.ones(n, bool)
     hy.density(p, t, everyone, iterate_h=False)
@@ -137,3 +138,28 @@ def test_viscous_and_conductive_rates_conserve_energy(scheme, dim):
     zero = np.zeros_like(p.pos)
     dE_A = (E(zero, eps * p.dAdt) - E(zero, -eps * p.dAdt)) / (2 * eps)
     assert abs(dE_A / heat - 1) < 1e-8, dE_A / heat              # achieved: 4e-12 to 4e-10
+
+
+@pytest.mark.parametrize("scheme", list(SCHEMES))
+def test_smoothing_lengths_held_at_h_min_have_no_grad_h_term(scheme):
+    """Where H stops at h_min the constraint is not met and H is a constant: the force is then
+    the gradient of E_th with those H fixed (and the others re-solved)."""
+    pos, vel, mass, A, n_ngb = _random_set(3, seed=300)
+    pos[:150] = 0.4 + 0.12 * pos[:150]                    # a clump 30x denser
+    h_min = 0.12
+    p, hy = _code_state(pos, vel, mass, A, scheme, 3, n_ngb, h_min=h_min)
+    floored = p.h <= h_min
+    assert 50 < floored.sum() < p.n - 50
+    eps = 1e-5 * np.mean(p.h)
+    worst = 0.0
+    for k in np.concatenate([np.flatnonzero(floored)[:3], np.flatnonzero(~floored)[:3]]):
+        grad = np.zeros(3)
+        for c in range(3):
+            E = []
+            for s in (1.0, -1.0):
+                q = p.pos.copy()
+                q[k, c] += s * eps
+                E.append(_thermal_energy(q, p.mass, p.A, p.h.copy(), scheme, 0, 3, n_ngb, h_min))
+            grad[c] = (E[0] - E[1]) / (2 * eps)
+        worst = max(worst, np.linalg.norm(p.mass[k] * p.acc[k] + grad) / np.linalg.norm(grad))
+    assert worst < 1e-6, worst

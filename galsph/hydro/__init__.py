@@ -162,6 +162,8 @@ class Hydro:
                                    p.dim, active, parts.P_bar, parts.rho_bar, parts.c, self.F)
         if user_cap:
             self.F[capped] = 0.0
+        if p.h_min > 0:                   # H held at h_min: no constraint, no grad-h term
+            self.F[active & (parts.h <= p.h_min)] = 0.0
         self.x_density = x                # the weights of this pass, reused by force()
         parts.div_v[ia] = s.grad[ia, 0]
         parts.curl_v[ia] = s.grad[ia, 1]
