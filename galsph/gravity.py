@@ -438,8 +438,10 @@ class Gravity:
         self.opening = opening
         self.theta = theta
         self.err_tol_force = err_tol_force
+        if box_size > 0 and not pm_mesh > 0:
+            raise ValueError("periodic gravity needs the TreePM mesh size (pm_mesh > 0)")
         self.box_size = box_size          # > 0: periodic cube, TreePM
-        self.pm_mesh = pm_mesh            # 0: periodic_mesh(N)
+        self.pm_mesh = pm_mesh            # fixed for the run, so the force split stays put
         soft = dict(softening or {})
         # support length per particle type 0..5 (gas, dm, disk, bulge, stars, bh)
         self.by_type = np.array([soft.get("gas", 0.0), soft.get("dm", 0.0), soft.get("dm", 0.0),
@@ -457,7 +459,7 @@ class Gravity:
         n = np.zeros(parts.n, np.int64)
         L = self.box_size
         period = np.full(3, L) if L > 0 else np.zeros(3)
-        mesh = (self.pm_mesh or periodic_mesh(parts.n)) if L > 0 else 0
+        mesh = self.pm_mesh
         r_s, r_cut = default_split(L, mesh) if L > 0 else (0.0, 0.0)
         tree_accelerations(tree, parts.pos, parts.mass, self.softening(parts),
                            opening=self.opening, theta=self.theta,

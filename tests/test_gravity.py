@@ -147,7 +147,8 @@ def _jeans_quarter_period(G, m=12, amp=1e-3):
     p = Particles.gas(pos, vel, np.full(n, 1.0 / n), h=np.full(n, 2.0 / m))
     period = np.ones(3)
     hydro = Hydro(HydroParams(dim=3, n_ngb=48.0, viscosity="monaghan-balsara", alpha=0.0), period)
-    grav = gravity.Gravity(G, softening={"gas": 0.05}, box_size=1.0) if G > 0 else None
+    grav = gravity.Gravity(G, softening={"gas": 0.05}, box_size=1.0,
+                           pm_mesh=gravity.periodic_mesh(n)) if G > 0 else None
     it = Integrator(p, hydro, period, courant=0.1, dt_max=0.005, dt_min=0.0, t_begin=0.0,
                     gravity=grav)
     it.start(A=np.full(n, 1.0))

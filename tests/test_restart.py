@@ -27,6 +27,11 @@ PROBLEMS = {   # small versions of the run directories, individual timesteps (th
     # a source term with state of its own (the OU amplitudes), updated every 0.01
     "turbulence": ("turbulence", ["ics.resolution=6", "simulation.t_end=0.3",
                                   "output.interval=0.1", "turbulence.acceleration=1.0"]),
+    # periodic TreePM: the mesh size is fixed at the start and kept in the checkpoints
+    "turbulence_gravity": ("turbulence", ["ics.resolution=6", "simulation.t_end=0.3",
+                                          "output.interval=0.1", "turbulence.acceleration=1.0",
+                                          "gravity.on=true", "gravity.G=1",
+                                          "gravity.softening={ gas = 0.1 }"]),
 }
 
 
@@ -88,8 +93,10 @@ def test_restart_is_bit_exact(tmp_path, problem, threads):
         assert out.stopped == f"--max-steps {n_steps // 2}"
         mid, meta = _final_state(split)      # stopped inside a segment, with bins that differ
         assert meta["integrator"]["ti"] < 2 ** 56
-        if problem != "turbulence":          # (uniform gas: one bin for all)
+        if not problem.startswith("turbulence"):     # (uniform gas: one bin for all)
             assert len(np.unique(mid["particles/time_bin"])) > 1
+        if problem == "turbulence_gravity":             # 432 particles: at least 16 cells
+            assert meta["pm_mesh"] == 16
         out = Run(split, _overrides(sets), restart=True).execute()
         assert out.stopped is None
     finally:
