@@ -6,7 +6,7 @@
     python tests/mutants.py --every NAME    # every test of its own files that catches it
 
 Each mutant is one text edit (file, original, replacement) applied to a fresh copy of this
-checkout's files as they are now (tracked and untracked, not ignored ones).  The suite runs on the
+checkout's tracked files as they are now in the working tree.  The suite runs on the
 copy (`pytest -x`, the tests meant to catch it first, then all of tests/ but the two that
 edit source text), with its own numba cache; a mutant is caught when a test fails.  Prints the
 table mutant -> first failing test and exits 1 if any mutant survives.  A new physics module adds its mistakes here;
@@ -18,6 +18,7 @@ import argparse
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -118,9 +119,38 @@ def apply(mutant: Mutant, root: Path) -> None:
 
 
 def checkout_files() -> list[str]:
-    out = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard"],
-                         cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    """The tracked files (as they are in the working tree; untracked work in progress is left
+    out, so that its tests cannot be what catches a mutant)."""
+    out = subprocess.run(["git", "ls-files", "--cached"], cwd=ROOT, capture_output=True,
+                         text=True, check=True).stdout
     return [f for f in out.splitlines() if (ROOT / f).is_file()]
+
+
+def _pytest(cmd, cwd, env, timeout):
+    """Run pytest in its own process group; on a timeout the whole group (the runs it started
+    too) is killed.  Returns the CompletedProcess, or None on a timeout."""
+    proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    RUNNING.add(proc)
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        _kill(proc)
+        return None
+    finally:
+        RUNNING.discard(proc)
+    return subprocess.CompletedProcess(cmd, proc.returncode, out)
+
+
+RUNNING: set = set()          # pytest processes of the mutants being run
+
+
+def _kill(proc):
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
 
 
 def make_copy(dst: Path, files: list[str]) -> None:
@@ -135,9 +165,10 @@ def make_copy(dst: Path, files: list[str]) -> None:
 def run_mutant(name: str, work: Path, files: list[str], timeout: float,
                every: bool = False) -> tuple[str, str, float]:
     """(verdict, first failing test or note, seconds) for one mutant; every: run only the
-    mutant's own tests, to the end, and name all that fail."""
+    mutant's own tests, to the end, and name all that fail.  A catch outside the mutant's own
+    tests is marked "(suite)": check that it is not a failure of its own."""
     mutant = MUTANTS[name]
-    copy = work / re.sub(r"\W+", "_", name)
+    copy = work / f"{list(MUTANTS).index(name):02d}_{re.sub(r'[^A-Za-z0-9]+', '_', name)}"
     make_copy(copy, files)
     apply(mutant, copy)
     env = dict(os.environ, PYTHONPATH=str(copy), GALSPH_CACHE_DIR=str(work / "cache"),
@@ -147,15 +178,15 @@ def run_mutant(name: str, work: Path, files: list[str], timeout: float,
     for tests in stages:
         cmd = [sys.executable, "-m", "pytest", *([] if every else ["-x"]), "-q", "-p",
                "no:cacheprovider", "-rfE", *IGNORE, *tests]
-        try:
-            res = subprocess.run(cmd, cwd=copy, env=env, capture_output=True, text=True,
-                                 timeout=timeout)
-        except subprocess.TimeoutExpired:
+        res = _pytest(cmd, copy, env, timeout)
+        if res is None:
             return "timeout", f"{' '.join(tests)} not done in {timeout:.0f} s", time.time() - t0
         failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", res.stdout, re.M)
         if res.returncode == 1 and failed:
             shutil.rmtree(copy, ignore_errors=True)
-            return "caught", ", ".join(failed) if every else failed[0], time.time() - t0
+            what = ", ".join(failed) if every else failed[0]
+            return "caught", what + (" (suite)" if tests is stages[-1] and not every and
+                                     len(stages) > 1 else ""), time.time() - t0
         if res.returncode != 0:
             return "error", f"pytest exit {res.returncode}: " + res.stdout.strip()[-300:], \
                 time.time() - t0
@@ -183,14 +214,23 @@ def main(argv=None) -> int:
     files = checkout_files()
     with tempfile.TemporaryDirectory(prefix="galsph-mutants-") as tmp:
         work = Path(tmp)
-        with ThreadPoolExecutor(args.jobs) as pool:
-            jobs = {n: pool.submit(run_mutant, n, work, files, args.timeout, args.every)
-                    for n in names}
-            rows = []
+        pool = ThreadPoolExecutor(args.jobs)
+        jobs = {n: pool.submit(run_mutant, n, work, files, args.timeout, args.every)
+                for n in names}
+        rows = []
+        try:
             for n, job in jobs.items():
                 verdict, what, wall = job.result()
                 rows.append((n, verdict, what, wall))
                 print(f"{verdict:9s} {wall:6.0f} s  {n}  <-  {what}", flush=True)
+        except KeyboardInterrupt:
+            pool.shutdown(wait=False, cancel_futures=True)
+            for proc in list(RUNNING):
+                _kill(proc)
+            pool.shutdown(wait=True)
+            print("mutants.py: interrupted", file=sys.stderr)
+            return 130
+        pool.shutdown()
     print("\n| mutant | file | caught by |\n|---|---|---|")
     for n, verdict, what, _ in rows:
         print(f"| {n} | `{MUTANTS[n].file}` | {what if verdict == 'caught' else '**' + verdict + '**: ' + what} |")
