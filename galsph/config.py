@@ -21,6 +21,7 @@ from .io.atomic import atomic_text
 REQUIRED = object()
 INT64 = 2 ** 63 - 1          # the largest integer TOML (and an HDF5 attribute) holds
 MAX_OUTPUTS = 100000         # output times a run may have ([output] interval)
+MAX_NAME = 255               # bytes in a file or directory name (Linux, macOS)
 
 
 class ConfigError(ValueError):
@@ -41,7 +42,7 @@ class Key:
 
     def allowed(self) -> str:
         if self.choices is not None:
-            return "one of " + ", ".join(_toml_repr(c) for c in self.choices)
+            return "one of " + ", ".join(toml_repr(c) for c in self.choices)
         if self.kind == "table":
             return "a table with keys " + ", ".join(self.table)
         what = {"float": "a number", "int": "an integer", "bool": "true or false",
@@ -184,7 +185,7 @@ def _check(value, key: Key, section: str, name: str, file: str):
     given = value
 
     def fail():
-        shown = _toml_repr(given)
+        shown = toml_repr(given)
         if len(shown) > 80:
             shown = shown[:60] + f"... ({len(shown)} characters)"
         raise ConfigError(f"{file}: {where} = {shown}: must be {key.allowed()}")
@@ -208,9 +209,9 @@ def _check(value, key: Key, section: str, name: str, file: str):
         if isinstance(value, bool) or not isinstance(value, int):
             fail()
     elif k == "float":
-        if number(value) is None:
-            fail()
         value = number(value)
+        if value is None:
+            fail()
     elif k == "str":
         if not isinstance(value, str) or not value.isprintable():
             fail()
@@ -241,7 +242,7 @@ def _check(value, key: Key, section: str, name: str, file: str):
     return value
 
 
-def _toml_repr(value) -> str:
+def toml_repr(value) -> str:
     """A value as the user wrote it in TOML (true/false, "text", numbers, lists)."""
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -250,16 +251,16 @@ def _toml_repr(value) -> str:
                              f"\\u{ord(ch):04x}" if not ch.isprintable() else ch
                              for ch in value) + '"'
     if isinstance(value, list):
-        return "[" + ", ".join(_toml_repr(v) for v in value) + "]"
+        return "[" + ", ".join(toml_repr(v) for v in value) + "]"
     if isinstance(value, dict):
-        return "{" + ", ".join(f"{k} = {_toml_repr(v)}" for k, v in value.items()) + "}"
+        return "{" + ", ".join(f"{k} = {toml_repr(v)}" for k, v in value.items()) + "}"
     return repr(value)
 
 
 def parse_section(raw: dict, schema: dict[str, Key], file: str, section: str) -> dict:
     """Values of one section with defaults filled in; raises ConfigError on any bad key."""
     if not isinstance(raw, dict):
-        raise ConfigError(f"{file}: {section} = {_toml_repr(raw)}: must be a table [{section}] "
+        raise ConfigError(f"{file}: {section} = {toml_repr(raw)}: must be a table [{section}] "
                           "with keys " + ", ".join(schema))
     out = {}
     for name, value in raw.items():
@@ -316,24 +317,24 @@ def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
             inner = table.setdefault(name, {})
             if not isinstance(inner, dict):
                 raise ConfigError(f"{file}: --set {dotted}: [{'.'.join(path[:i + 1])}] is "
-                                  f"{_toml_repr(inner)}, not a table")
+                                  f"{toml_repr(inner)}, not a table")
             table[name] = inner = dict(inner)
             table = inner
         table[key] = value
     for name in raw:
         if name not in SCHEMA and name != ICS_SECTION:
-            raise ConfigError(f"{file}: unknown section [{_toml_repr(name)[1:-1]}]; allowed sections: "
+            raise ConfigError(f"{file}: unknown section [{toml_repr(name)[1:-1]}]; allowed sections: "
                               + ", ".join([*SCHEMA, ICS_SECTION]))
     sections = {name: MappingProxyType(parse_section(raw.get(name, {}), schema, file, name))
                 for name, schema in SCHEMA.items()}
     ics = raw.get(ICS_SECTION)
     if not isinstance(ics, dict):
-        given = "is required" if ics is None else f"= {_toml_repr(ics)}: must be"
+        given = "is required" if ics is None else f"= {toml_repr(ics)}: must be"
         raise ConfigError(f"{file}: [ics] {given} a table with problem = ... and its "
                           "parameters")
     sim = sections["simulation"]
     if len(sim["box_size"]) != sim["dimensions"]:
-        raise ConfigError(f"{file}: [simulation] box_size = {_toml_repr(sim['box_size'])}: must "
+        raise ConfigError(f"{file}: [simulation] box_size = {toml_repr(sim['box_size'])}: must "
                           f"have one entry per dimension (dimensions = {sim['dimensions']})")
     if sim["t_end"] <= sim["t_begin"]:
         raise ConfigError(f"{file}: [simulation] t_end = {sim['t_end']:g}: must be > t_begin "
@@ -352,16 +353,17 @@ def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
         raise ConfigError(f"{file}: [output] interval = {out['interval']:g}: gives "
                           f"{span / out['interval']:.3g} snapshots in [t_begin, t_end]; must be "
                           f">= (t_end - t_begin) / {MAX_OUTPUTS} = {span / MAX_OUTPUTS:.3g}")
-    if not out["basename"] or "/" in out["basename"] or out["basename"] in (".", ".."):
-        raise ConfigError(f"{file}: [output] basename = {_toml_repr(out['basename'])}: must be "
-                          "a file name (not empty, no '/')")
+    base = out["basename"]
+    if not base or "/" in base or base in (".", "..") or len(base.encode()) > MAX_NAME - 20:
+        raise ConfigError(f"{file}: [output] basename = {toml_repr(base)}: must be a file name "
+                          f"(not empty, no '/', at most {MAX_NAME - 20} bytes)")
     grav = sections["gravity"]
     if grav["on"] and grav["softening"]["gas"] <= 0:
         raise ConfigError(f"{file}: [gravity] softening.gas = {grav['softening']['gas']:g}: must "
                           "be > 0 when gravity is on (spline support length)")
     centre = sections["potential"]["centre"]
     if centre and len(centre) != sim["dimensions"]:
-        raise ConfigError(f"{file}: [potential] centre = {_toml_repr(centre)}: must have one "
+        raise ConfigError(f"{file}: [potential] centre = {toml_repr(centre)}: must have one "
                           f"entry per dimension (dimensions = {sim['dimensions']})")
     turb = sections["turbulence"]
     if turb["on"] and not (sim["dimensions"] == 3 and sim["periodic"] and
@@ -371,9 +373,11 @@ def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
     if turb["k_max"] < turb["k_min"]:
         raise ConfigError(f"{file}: [turbulence] k_max = {turb['k_max']:g}: must be >= k_min")
     d = sections["output"]["directory"]
-    if not d or Path(d).is_absolute() or ".." in Path(d).parts or Path(d) == Path("."):
-        raise ConfigError(f"{file}: [output] directory = {_toml_repr(d)}: must be a relative "
-                          "path inside the run directory (no '..')")
+    if (not d or Path(d).is_absolute() or ".." in Path(d).parts or Path(d) == Path(".")
+            or any(len(part.encode()) > MAX_NAME for part in Path(d).parts)):
+        raise ConfigError(f"{file}: [output] directory = {toml_repr(d)}: must be a relative "
+                          f"path inside the run directory (no '..', names of at most {MAX_NAME} "
+                          "bytes)")
     tm = sections["time"]
     if tm["dt_min"] > 0 and tm["dt_max"] > 0 and tm["dt_min"] > tm["dt_max"]:
         raise ConfigError(f"{file}: [time] dt_min = {tm['dt_min']:g}: must be <= dt_max")

@@ -39,6 +39,7 @@ class Setup:
     parts: object = None     # from build_ics (not on --restart)
     thermal: dict = None     # {"u": array} or {"A": array}
     sources: dict = None     # physics section name -> source term (galsph.physics.MODULES)
+    u_min: float = 0.0       # the energy floor: [hydro] min_u or min_temperature, the larger
 
 
 def _problems():
@@ -68,7 +69,7 @@ def configure(rundir: Path, overrides: dict | None = None, raw: dict | None = No
                           f"for the {hyd['kernel']} kernel in {dim}D (the particle itself "
                           f"counts {n_self:.3g})")
     if cfg.gravity["on"] and period.any() and not (dim == 3 and np.all(box == box[0])):
-        raise ConfigError(f"{cfile}: [simulation] box_size = {cfgmod._toml_repr(sim['box_size'])}: "
+        raise ConfigError(f"{cfile}: [simulation] box_size = {cfgmod.toml_repr(sim['box_size'])}: "
                           "periodic gravity needs a cube in 3D (TreePM mesh); use periodic = "
                           "false for other boxes")
     hp = HydroParams(scheme=hyd["scheme"], kernel=hyd["kernel"], dim=dim, n_ngb=n_ngb,
@@ -85,7 +86,7 @@ def configure(rundir: Path, overrides: dict | None = None, raw: dict | None = No
         raise ConfigError(f"{cfile}: [hydro] min_temperature = {hyd['min_temperature']:g}: with "
                           f"mean_molecular_weight = {hyd['mean_molecular_weight']:g} it gives "
                           "an infinite energy floor; must be smaller")
-    s = Setup(cfg, dict(cfg.ics), hp, period, box)
+    s = Setup(cfg, dict(cfg.ics), hp, period, box, u_min=max(hyd["min_u"], u_floor))
     s.sources = make_sources(cfg, dim, box)
     return s
 
@@ -112,7 +113,7 @@ def ics_params(ics: dict, cfile) -> tuple[str, dict]:
     problems = _problems()
     name = ics.get("problem")
     if not isinstance(name, str) or name not in problems:
-        given = "is required:" if name is None else f"= {cfgmod._toml_repr(name)}:"
+        given = "is required:" if name is None else f"= {cfgmod.toml_repr(name)}:"
         raise ConfigError(f"{cfile}: [ics] problem {given} must be one of "
                           + ", ".join(f'"{k}"' for k in problems))
     return name, cfgmod.parse_section(ics, problems[name][0], str(cfile), "ics")
@@ -126,7 +127,7 @@ def build_ics(s: Setup, rundir: Path) -> None:
     from galsph.ics.lattice import MAX_PARTICLES, TooManyParticles
     name, s.ics = ics_params(s.ics, cfile)
     make = _problems()[name][1]
-    given = ", ".join(f"{k} = {cfgmod._toml_repr(cfgmod.plain(v))}" for k, v in cfg.ics.items()
+    given = ", ".join(f"{k} = {cfgmod.toml_repr(cfgmod.plain(v))}" for k, v in cfg.ics.items()
                       if k != "problem")
     sim = cfg.simulation
     dim = s.hydro_params.dim
@@ -141,9 +142,9 @@ def build_ics(s: Setup, rundir: Path) -> None:
         raise ConfigError(str(exc)) from None
     except TooManyParticles as exc:
         key = "resolution" if "resolution" in s.ics else "problem"
-        raise ConfigError(f"{cfile}: [ics] {key} = {cfgmod._toml_repr(s.ics[key])}: would make "
+        raise ConfigError(f"{cfile}: [ics] {key} = {cfgmod.toml_repr(s.ics[key])}: would make "
                           f"{exc} particles with [simulation] box_size = "
-                          f"{cfgmod._toml_repr(sim['box_size'])} and [ics] {given}; must give at "
+                          f"{cfgmod.toml_repr(sim['box_size'])} and [ics] {given}; must give at "
                           f"most {MAX_PARTICLES}") from None
     except ValueError as exc:
         raise ConfigError(f"{cfile}: [ics] {exc}") from None
@@ -167,7 +168,7 @@ def build_ics(s: Setup, rundir: Path) -> None:
     except ValueError as exc:
         raise ConfigError(f"{source}: {exc}") from None
     if float(np.max(parts.h)) >= periodic_h_limit(s.period):
-        raise ConfigError(f"{cfile}: [simulation] box_size = {cfgmod._toml_repr(sim['box_size'])}: "
+        raise ConfigError(f"{cfile}: [simulation] box_size = {cfgmod.toml_repr(sim['box_size'])}: "
                           f"too small for [hydro] n_ngb = {s.hydro_params.n_ngb:g} at this "
                           f"resolution (support radius {float(np.max(parts.h)):.3g} must stay "
                           f"below half the shortest periodic side)")
@@ -248,10 +249,19 @@ class Run:
             self.setup = prepare(self.rundir, overrides, from_snapshot)
         cfg = self.setup.config
         self.outdir = self.rundir / cfg.output["directory"]
-        inside = self.outdir.resolve()
+        shown = cfgmod.toml_repr(cfg.output["directory"])
+        try:
+            inside = self.outdir.resolve()
+            not_dir = self.outdir.exists() and not self.outdir.is_dir()
+        except OSError as exc:
+            raise ConfigError(f"{self.rundir / 'config.toml'}: [output] directory = {shown}: "
+                              f"cannot be used ({exc.strerror})") from None
+        if not_dir:
+            raise ConfigError(f"{self.rundir / 'config.toml'}: [output] directory = {shown}: "
+                              "is a file; must be a directory (or not exist yet)")
         if inside == self.rundir.resolve() or self.rundir.resolve() not in inside.parents:
-            raise ConfigError(f"{self.rundir / 'config.toml'}: [output] directory: must be inside "
-                              "the run directory")
+            raise ConfigError(f"{self.rundir / 'config.toml'}: [output] directory = {shown}: "
+                              "must be inside the run directory")
         if restart:
             self._find_checkpoint()
         elif self.outdir.exists() and any(self.outdir.iterdir()):
@@ -289,8 +299,8 @@ class Run:
         if changes:
             sec, key, a, b = changes[0]
             raise ConfigError(f"{self.rundir / 'config.toml'}: [{sec}] {key} = "
-                              f"{cfgmod._toml_repr(b)}: a restart cannot change it (checkpoint "
-                              f"{path.name} has {cfgmod._toml_repr(a)}); only [output], [restart] "
+                              f"{cfgmod.toml_repr(b)}: a restart cannot change it (checkpoint "
+                              f"{path.name} has {cfgmod.toml_repr(a)}); only [output], [restart] "
                               "and [simulation] t_end may change")
         self.ckpt_loaded = (path, arrays, meta)
         self.setup.ics = meta["ics"]
@@ -488,13 +498,10 @@ class Run:
         hydro = Hydro(s.hydro_params, s.period)
         tm = cfg.time
         t0, t1 = cfg.simulation["t_begin"], cfg.simulation["t_end"]
-        hyd = cfg.hydro
-        u_min = max(hyd["min_u"], units.u_from_temperature(
-            hyd["min_temperature"], hyd["mean_molecular_weight"], hyd["gamma"]))
         self.integ = Integrator(s.parts, hydro, s.period, courant=tm["courant"],
                                 dt_max=tm["dt_max"] or (t1 - t0), dt_min=tm["dt_min"],
                                 t_begin=t0, individual=tm["individual"], limiter=tm["limiter"],
-                                u_min=u_min, gravity=self.gravity(), eta_grav=tm["eta_grav"],
+                                u_min=s.u_min, gravity=self.gravity(), eta_grav=tm["eta_grav"],
                                 sources=list(s.sources.values()))
         written = []
         handlers = {}

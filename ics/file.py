@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from galsph.config import REQUIRED, Key, _toml_repr
+from galsph.config import REQUIRED, Key, toml_repr
 from galsph.io.snapshot import read_snapshot
 
 FILE_SCHEMA = {
@@ -44,9 +44,12 @@ def make_file(params, ctx):
     path = Path(params["path"])
     if not path.is_absolute():
         path = Path(ctx.get("rundir", ".")) / path
-    if not path.is_file():                      # reported as [ics] of the config file
-        what = "is a directory" if path.is_dir() else "no such file"
-        raise ValueError(f"path = {_toml_repr(params['path'])}: {what} ({path}); must be an "
+    try:
+        what = None if path.is_file() else "is a directory" if path.is_dir() else "no such file"
+    except OSError as exc:                      # a name too long, no permission
+        what = f"cannot be read ({exc.strerror})"
+    if what is not None:                        # reported as [ics] of the config file
+        raise ValueError(f"path = {toml_repr(params['path'])}: {what} ({path}); must be an "
                          "HDF5 IC file, relative to the run directory or absolute")
     try:
         parts, hdr = read_snapshot(path)

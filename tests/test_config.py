@@ -143,7 +143,7 @@ from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 from galsph import cli
 from galsph import config as cfgmod, run as runmod
-from galsph.config import ICS_SECTION, SCHEMA, ConfigError, Key, _toml_repr, load, plain
+from galsph.config import ICS_SECTION, SCHEMA, ConfigError, Key, toml_repr, load, plain
 from galsph.ics import PROBLEMS
 
 BASE = tomllib.loads(GOOD)
@@ -214,7 +214,7 @@ def malformed(draw):
     value = draw(_wrong_type(key) if kind == "type" else _out_of_range(key))
     what = f"{kind} of [{sec}] {name}"
     if draw(st.booleans()):
-        return tomli_w.dumps(doc), what, ["--set", f"{sec}.{name}={_toml_repr(value)}"]
+        return tomli_w.dumps(doc), what, ["--set", f"{sec}.{name}={toml_repr(value)}"]
     doc[sec][name] = value
     return tomli_w.dumps(doc), what, []
 
@@ -396,10 +396,10 @@ def test_every_key_rejects_every_wrong_kind(name, path, ics, tmp_path, monkeypat
             what = f"{name}: [{sec}] {key_name} = {value!r}"
             line = message(bad)
             assert line.startswith(f"{cfile}: [{sec}] {key_name} = "), (what, line)
-            assert _toml_repr(value)[:50] in line and "must be" in line, (what, line)
+            assert toml_repr(value)[:50] in line and "must be" in line, (what, line)
             assert "\n" not in line and not (run / "output").exists(), what
             if i == n % len(values):          # one kind per key, a different one each key
-                assert message(doc, ["--set", f"{'.'.join(where)}={_toml_repr(value)}"]) \
+                assert message(doc, ["--set", f"{'.'.join(where)}={toml_repr(value)}"]) \
                     == line, what
             cases += 1
     assert cases > 100

@@ -1,7 +1,6 @@
 """The background cosmology: step integrals against closed forms and astropy (physics/cosmology.py)."""
 import numpy as np
 import pytest
-from astropy.cosmology import LambdaCDM
 from scipy.integrate import quad
 
 from galsph.physics.cosmology import Comoving, Static
