@@ -438,6 +438,12 @@ LATE = {
                               '[output] basename = "a/b"'),
     "--set into a number": ("sod", None, ["--set", "hydro.gamma.x=1"],
                             "--set hydro.gamma.x: [hydro.gamma] is 1.4, not a table"),
+    "basename too long": ("sod", None, ["--set", "output.basename=" + "b" * 300],
+                          "at most 235 bytes"),
+    "directory name too long": ("sod", None, ["--set", "output.directory=" + "d" * 300],
+                                "names of at most 255 bytes"),
+    "IC path too long": ("sod_1d", {"problem": "file", "path": "p" * 5000}, [],
+                         "cannot be read (File name too long)"),
 }
 
 
@@ -462,3 +468,16 @@ def test_restart_check_treats_keys_an_older_checkpoint_lacks_as_defaults():
     assert physics_changes(old, {"hydro": {"gamma": 1.4, "conductivity": 0.25}}) == \
         [("hydro", "conductivity", 0.0, 0.25)]
     assert physics_changes(old, {"hydro": {"gamma": 1.5}}) == [("hydro", "gamma", 1.4, 1.5)]
+
+
+def test_output_directory_that_is_a_file_is_refused_and_kept(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.toml").write_text(GOOD)
+    (run / "output").write_text("a file of the user's")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        rc = cli.main(["run", str(run), "--quiet", "--overwrite"])
+    assert rc == 2 and len(err.getvalue().strip().splitlines()) == 1
+    assert '[output] directory = "output": is a file' in err.getvalue()
+    assert (run / "output").read_text() == "a file of the user's"
