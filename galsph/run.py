@@ -145,7 +145,7 @@ def build_ics(s: Setup, rundir: Path) -> None:
         raise ConfigError(f"{cfile}: [ics] {key} = {cfgmod.toml_repr(s.ics[key])}: would make "
                           f"{exc} particles with [simulation] box_size = "
                           f"{cfgmod.toml_repr(sim['box_size'])} and [ics] {given}; must give at "
-                          f"most {MAX_PARTICLES}") from None
+                          f"most {MAX_PARTICLES:.3g} (the memory of this machine)") from None
     except ValueError as exc:
         raise ConfigError(f"{cfile}: [ics] {exc}") from None
     except MemoryError:

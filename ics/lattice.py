@@ -1,12 +1,27 @@
 """Particle arrangements: cubic and body-centred-cubic lattices filling a box region."""
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from galsph import kernels
 
 LATTICES = ("cubic", "bcc", "glass")
-MAX_PARTICLES = 10 ** 8      # more would not fit in memory (about 250 bytes per particle)
+BYTES_PER_PARTICLE = 250    # the particle store alone (26 per-particle fields)
+
+
+def _max_particles() -> int:
+    """As many particles as the store of this machine's physical memory holds (10^8 if the
+    memory size is unknown)."""
+    try:
+        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        return 10 ** 8
+    return max(10 ** 6, int(memory) // BYTES_PER_PARTICLE)
+
+
+MAX_PARTICLES = _max_particles()
 
 
 class TooManyParticles(ValueError):
