@@ -192,7 +192,8 @@ def test_pressure_entropy_keeps_pressure_smooth_at_a_contact():
         # in units of P / (rho_low H_low), the pressure force of an O(1) jump
         acc[scheme] = np.max(np.abs(p.acc[:, 0])) / (2.5 / (0.125 * np.max(p.h)))
     # contrast 8 on a lattice: P-SPH's residual is the partition-of-unity error of the kernel
-    # (achieved: max deviation 0.19, median P within 0.7 % of 2.5, force 0.05 of the scale)
+    # (achieved: max deviation 0.19, median P within 0.7 % of 2.5, force 0.05 of the scale; a
+    # deterministic set-up, so these bounds are ratchets just above those values)
     assert dev["pressure-entropy"] < 0.21
     assert abs(P0["pressure-entropy"] / 2.5 - 1) < 0.01
     assert acc["pressure-entropy"] < 0.06
