@@ -247,15 +247,46 @@ class Integrator:
             todo &= sel
 
     def _new_bins(self, active):
+        """New bins of the active particles (index array): their criteria, the limiter against
+        the neighbour bins of the force pass, growth rules; then the limiter among neighbours
+        that are active together (whose new bins the force pass could not know)."""
         p = self.parts
+        old = p.time_bin[active].astype(np.int64)
         b = self._bins(self._wanted_dt(active), active)
         if self.limiter:
             b = np.maximum(b, self.hydro.max_ngb_bin[active].astype(np.int64) - ts.LIMITER_DELTA)
-        b = ts.restrict_growth(b, p.time_bin[active].astype(np.int64), self.ti)
+        b = ts.restrict_growth(b, old, self.ti)
         if not self.individual:
             b[:] = b.max()
         p.time_bin[active] = b
         p.ti_begin[active] = self.ti
+        if self.limiter and self.individual:
+            self._limit_active_neighbours(active, active[b > old])
+
+    def _limit_active_neighbours(self, active, shortened):
+        """Raise the new bin of every active gas particle to >= max_j b_j - LIMITER_DELTA over its
+        active neighbours j; only a particle whose step just shortened can be more than that above
+        an active neighbour (the others' bins were bounded by its old bin), so those are the
+        sources, and each raised particle becomes one in turn.  A shorter step may start at any
+        step boundary, so no alignment is needed."""
+        p = self.parts
+        is_active = np.zeros(p.n, np.bool_)
+        is_active[active] = True
+        sources = np.zeros(p.n, np.bool_)
+        sources[shortened] = True
+        sources &= self.gas
+        while np.any(sources):
+            low = np.zeros(p.n, np.bool_)          # active neighbours too far below a source
+            ts.flag_wakeups(*treemod.walk_args(self.tree, sources), p.pos, p.h, p.time_bin,
+                            ~is_active, self.period, self.gas, low, sources)
+            low &= self.gas & is_active
+            if not np.any(low):
+                return
+            mb = np.zeros(p.n, np.int64)
+            ts.neighbour_max_bin(*treemod.walk_args(self.tree, low), p.pos, p.h, p.time_bin,
+                                 low, self.period, self.gas, mb)
+            p.time_bin[low] = np.maximum(p.time_bin[low], mb[low] - ts.LIMITER_DELTA)
+            sources = low
 
     def _wake(self, active):
         """Cut the steps of inactive particles > LIMITER_DELTA bins above an active neighbour."""

@@ -90,6 +90,9 @@ MUTANTS = {
         "return courant * parts.h[active] / parts.v_sig[active]", (H,)),
     "limiter allows 8x (delta 2 -> 3)": Mutant(
         "galsph/timestep.py", "LIMITER_DELTA = 2 ", "LIMITER_DELTA = 3 ", (T,)),
+    "limiter ignores neighbours active together": Mutant(
+        "galsph/integrator.py", "self._limit_active_neighbours(active, active[b > old])", "pass",
+        (T,)),
     "wake-up kick correction dropped": Mutant(
         "galsph/integrator.py", "corr = (self.t - tl.time(p.ti_begin[wake])) - 0.5 * tl.dt(old_bin)",
         "corr = 0.0 * ((self.t - tl.time(p.ti_begin[wake])) - 0.5 * tl.dt(old_bin))", (T,)),

@@ -145,9 +145,11 @@ def test_constant_acceleration_is_integrated_exactly_through_wake_ups():
     a constant acceleration, and so must be the wake-up correction of the opening kick)."""
     g = np.array([0.3, -0.2, 0.1])
     p = _uniform()
-    # particle 1 drops to a tiny step at t > 0.004: its neighbours in long steps get woken up
-    src = _Timestep(lambda parts, t: (parts.ids == 1) & (t > 0.004), 1.0 / 4096, g=g)
-    it = _integrator(p, [src], dt_max=1.0 / 128, t_end=1.0 / 32)
+    # particle 1, in a 4x shorter step than its neighbours, drops to a tiny step at t > 0.004,
+    # at one of its own step boundaries: its neighbours are then inactive and get woken up
+    src = [_Timestep(lambda parts, t: parts.ids == 1, 1.0 / 512, g=g),
+           _Timestep(lambda parts, t: (parts.ids == 1) & (t > 0.004), 1.0 / 4096)]
+    it = _integrator(p, src, dt_max=1.0 / 128, t_end=1.0 / 32)
     stats = _run(it, 1.0 / 32)
     assert sum(s["woken"] for s in stats) > 0
     # exact but for the pressure forces from the O(g dt^2) position offsets of the woken
@@ -250,3 +252,21 @@ def test_state_check_finds_each_bad_field_and_kick_keeps_nan():
     kick(np.array([1]), p.time_bin, 1.0, p.vel, p.vel_full, p.acc, p.A, p.A_full, p.dAdt,
          np.zeros(0), True)
     assert np.isnan(p.A[1]) and not state_ok(idx, *args())
+
+
+def test_limiter_holds_between_neighbours_that_are_active_together():
+    """All particles share one bin when particle 1 drops to a 32x shorter step: its neighbours,
+    active at the same moment, must take bins within 2 of its new one at once (they are not
+    inactive, so no wake-up would correct them)."""
+    p = _uniform()
+    src = _Timestep(lambda parts, t: (parts.ids == 1) & (t > 0.004), 1.0 / 4096)
+    it = _integrator(p, [src], dt_max=1.0 / 128, t_end=1.0 / 32)
+    worst = 0
+    while it.t < 1.0 / 32:
+        it.step(1.0 / 32)
+        k = int(np.nonzero(p.ids == 1)[0][0])
+        d = p.pos - p.pos[k]
+        d -= np.round(d)
+        ngb = np.sqrt((d ** 2).sum(1)) < np.maximum(p.h, p.h[k])
+        worst = max(worst, int(p.time_bin[k]) - int(p.time_bin[ngb].min()))
+    assert p.time_bin[k] == 7 and worst == 2, worst
