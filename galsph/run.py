@@ -278,6 +278,7 @@ class Run:
         self.ckpt_index = 0
         self.ckpt_path = None
         self._signal = None
+        self.pm_mesh = self._pm_mesh()
 
     @property
     def restart_dir(self) -> Path:
@@ -349,27 +350,24 @@ class Run:
         out = {"hydro": {"n_ngb": s.hydro_params.n_ngb}, "time": {"dt_max": dt_max}}
         if np.isfinite(hmax):
             out["hydro"]["h_max"] = hmax
-        if self._pm_mesh():
-            out["gravity"] = {"pm_mesh": self._pm_mesh()}
+        if self.pm_mesh:
+            out["gravity"] = {"pm_mesh": self.pm_mesh}
         return out
 
     def _pm_mesh(self) -> int:
         """TreePM mesh cells per side, fixed for the run (and kept in its checkpoints): [gravity]
-        pm_mesh, or (0) the power of two >= N^(1/3) of the particles at the start; 0 without
-        periodic gravity."""
+        pm_mesh, or (0) the power of two >= N^(1/3) of the particles at the start (on a restart,
+        the checkpoint's); 0 without periodic gravity."""
         g = self.setup.config.gravity
         if not (g["on"] and self.setup.period[0] > 0):
             return 0
-        if getattr(self, "_mesh", None) is None:
-            from .gravity import periodic_mesh
-            if g["pm_mesh"]:
-                self._mesh = g["pm_mesh"]
-            elif getattr(self, "ckpt_loaded", None):    # a restart: the run's own mesh
-                arrays, meta = self.ckpt_loaded[1:]
-                self._mesh = meta.get("pm_mesh") or periodic_mesh(len(arrays["particles/ids"]))
-            else:
-                self._mesh = periodic_mesh(self.setup.parts.n)
-        return self._mesh
+        if g["pm_mesh"]:
+            return g["pm_mesh"]
+        from .gravity import periodic_mesh
+        if self.restart:
+            arrays, meta = self.ckpt_loaded[1:]
+            return meta.get("pm_mesh") or periodic_mesh(len(arrays["particles/ids"]))
+        return periodic_mesh(self.setup.parts.n)
 
     def grav_const(self) -> float:
         g = self.setup.config.gravity
@@ -382,7 +380,7 @@ class Run:
         from .gravity import Gravity
         L = float(self.setup.period[0])
         return Gravity(self.grav_const(), g["opening"], g["theta"], g["err_tol_force"],
-                       dict(g["softening"]), box_size=L, pm_mesh=self._pm_mesh())
+                       dict(g["softening"]), box_size=L, pm_mesh=self.pm_mesh)
 
     def say(self, msg):
         self.log.write(f"[{wallclock.strftime('%H:%M:%S')}] {msg}\n")
@@ -415,7 +413,7 @@ class Run:
                 "csv_bytes": {n: (self.outdir / n).stat().st_size
                               for n in ("energy.csv", "timesteps.csv")},
                 "config": cfgmod.plain(self.setup.config.as_dict()),
-                "ics": cfgmod.plain(self.setup.ics), "pm_mesh": self._pm_mesh(),
+                "ics": cfgmod.plain(self.setup.ics), "pm_mesh": self.pm_mesh,
                 "code_version": __version__,
                 "written": wallclock.strftime("%Y-%m-%dT%H:%M:%S%z")}
         self.ckpt_path = ckpt.save(self.restart_dir, self.ckpt_index, arrays, meta,
