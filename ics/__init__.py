@@ -6,6 +6,7 @@ pressures) or `extra["u"]` (the specific internal energy, when it is defined by 
 run converts u to A consistently with the chosen scheme, iterating for pressure-entropy).
 """
 from . import clouds, disks, file, flows, shocks, spheres
+from . import cosmological
 
 PROBLEMS = {
     "riemann": (shocks.RIEMANN_SCHEMA, shocks.make_riemann),
@@ -20,4 +21,5 @@ PROBLEMS = {
     "blob": (clouds.BLOB_SCHEMA, clouds.make_blob),
     "uniform": (flows.UNIFORM_SCHEMA, flows.make_uniform),
     "file": (file.FILE_SCHEMA, file.make_file),
+    "zeldovich_pancake": (cosmological.SCHEMA, cosmological.make_zeldovich_pancake),
 }
