@@ -119,7 +119,7 @@ def _run(args):
 
 def _validate(args):
     from .io.atomic import atomic_text
-    from .validate import Interrupted, collected_table, status, table, validate
+    from .validation.suite import Interrupted, collected_table, status, table, validate
     if args.status:
         print("\n".join(status(args.names, args.level, args.out)))
         return 0

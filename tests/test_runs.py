@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from galsph.analysis import noh_metrics, radial_profile, riemann_l1
+from galsph.analysis import radial_profile
 from galsph.exact import shock_radius
 from galsph.io.snapshot import read_snapshot
+from galsph.validation.measures import noh_metrics, riemann_l1
 
 RUNS = Path(__file__).resolve().parents[1] / "runs"
 

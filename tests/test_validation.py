@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from galsph import cli
-from galsph.validate import PROBLEMS, _smoke_variants, validate
+from galsph.validation.problems import PROBLEMS, smoke_variants
+from galsph.validation.suite import validate
 
 
 @pytest.fixture(scope="module")
@@ -147,7 +148,8 @@ def test_run_variant_extends_a_finished_run_and_restarts_on_a_physics_change(tmp
     untouched, the result equal to a run made in one go); a changed physics setting or IC starts
     it afresh."""
     from galsph.io.snapshot import read_snapshot
-    from galsph.validate import RUNS, _reached, run_variant
+    from galsph.validation.problems import RUNS
+    from galsph.validation.suite import _reached, run_variant
     src = tmp_path / "src"
     src.mkdir()
     text = (RUNS / "square" / "config.toml").read_text()
@@ -177,7 +179,7 @@ def test_run_variant_extends_a_finished_run_and_restarts_on_a_physics_change(tmp
 
 def test_overturn_counts_columns_with_an_overturned_interface():
     from galsph.particles import Particles
-    from galsph.validation import overturn
+    from galsph.validation.measures import overturn
     g = (np.arange(64) + 0.5) / 64
     x, y = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
     pos = np.column_stack([x, y, np.zeros_like(x)])
@@ -194,7 +196,7 @@ def test_validate_status_lists_every_variant(rows, capsys):
     out = rows[-1]
     assert cli.main(["validate", "--status", "--level", "smoke", "--out", str(out)]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert len(lines) == sum(len(_smoke_variants(n, p)) for n, p in PROBLEMS.items())
+    assert len(lines) == sum(len(smoke_variants(n, p)) for n, p in PROBLEMS.items())
     assert all("complete" in ln for ln in lines), lines
     assert cli.main(["validate", "square", "--status", "--out", str(out / "none")]) == 0
     assert all("not run" in ln for ln in capsys.readouterr().out.splitlines())
@@ -208,7 +210,7 @@ def test_validate_status_lists_every_variant(rows, capsys):
 
 def test_kh_rollup_report_gives_rows_per_resolution(rows, tmp_path):
     """Variants "P-SPH N" / "density SPH N" beside the default pair: one set of rows each."""
-    from galsph.validate import report_kh_rollup
+    from galsph.validation.problems import report_kh_rollup
     out = rows[-1]
     d = {"P-SPH": out / "kh_contrast10" / "P-SPH",
          "density SPH": out / "kh_contrast10" / "density_SPH"}
@@ -225,7 +227,7 @@ def test_velocity_power_spectrum_of_one_mode():
     from galsph.kernels import KERNELS
     from galsph.kernels import sigma as kernel_sigma
     from galsph.particles import Particles
-    from galsph.validation import sph_grid, velocity_power_spectrum
+    from galsph.analysis import sph_grid, velocity_power_spectrum
     m = 16
     g = (np.arange(m) + 0.5) / m
     pos = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)

@@ -2,7 +2,7 @@
 and density slices; writes blob.png."""
 from pathlib import Path
 
-from galsph.validation import blob_report
+from galsph.validation.reports import blob_report
 
 if __name__ == "__main__":
     blob_report(Path(__file__).resolve().parent)

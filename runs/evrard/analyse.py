@@ -2,7 +2,7 @@
 last snapshot(s) of the Evrard collapse; writes profile.png."""
 from pathlib import Path
 
-from galsph.analysis import evrard_report
+from galsph.validation.reports import evrard_report
 
 if __name__ == "__main__":
     evrard_report(Path(__file__).resolve().parent)

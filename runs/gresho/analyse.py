@@ -2,7 +2,7 @@
 density-SPH twin with `galsph run runs/gresho --scheme density-entropy`); writes gresho.png."""
 from pathlib import Path
 
-from galsph.validation import gresho_report
+from galsph.validation.reports import gresho_report
 
 if __name__ == "__main__":
     gresho_report(Path(__file__).resolve().parent)

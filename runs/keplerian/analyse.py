@@ -2,7 +2,7 @@
 orbits, angular-momentum profile against Kepler); writes keplerian.png."""
 from pathlib import Path
 
-from galsph.validation import keplerian_report
+from galsph.validation.reports import keplerian_report
 
 if __name__ == "__main__":
     keplerian_report(Path(__file__).resolve().parent)

@@ -2,7 +2,7 @@
 against the Noh solution; writes profile.png."""
 from pathlib import Path
 
-from galsph.analysis import noh_report
+from galsph.validation.reports import noh_report
 
 if __name__ == "__main__":
     noh_report(Path(__file__).resolve().parent)

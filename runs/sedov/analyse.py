@@ -2,7 +2,7 @@
 (peak of the density in 40 radial bins over half the box); writes profile.png."""
 from pathlib import Path
 
-from galsph.analysis import sedov_report
+from galsph.validation.reports import sedov_report
 
 if __name__ == "__main__":
     sedov_report(Path(__file__).resolve().parent)

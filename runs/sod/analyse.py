@@ -5,7 +5,7 @@ scheme) and writes profile.png beside this script.
 """
 from pathlib import Path
 
-from galsph.analysis import riemann_report
+from galsph.validation.reports import riemann_report
 
 if __name__ == "__main__":
     riemann_report(Path(__file__).resolve().parent, window=(0.6, 1.5))

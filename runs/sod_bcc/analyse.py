@@ -2,7 +2,7 @@
 0.5 < x < 1.5 at t = 0.2).  Writes profile.png with SWIFT's binned profile overplotted."""
 from pathlib import Path
 
-from galsph.analysis import riemann_report
+from galsph.validation.reports import riemann_report
 
 HERE = Path(__file__).resolve().parent
 SWIFT = HERE.parents[1] / ".." / "shared" / "reference" / "swift_sod_bcc_t0.2.csv"

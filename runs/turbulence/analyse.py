@@ -2,7 +2,7 @@
 this run (one per scheme); writes turbulence.png."""
 from pathlib import Path
 
-from galsph.validation import turbulence_report
+from galsph.validation.reports import turbulence_report
 
 if __name__ == "__main__":
     turbulence_report(Path(__file__).resolve().parent)

@@ -1,29 +1,27 @@
-"""`galsph validate [NAMES]`: run the validation problems, write their PNGs and print the table.
-
-Every problem is a run directory `runs/<name>/` (pressure-entropy config); its variants (the
-density-entropy twin, a boosted copy, resolutions, kernels) are that config with `--set`
-overrides.  Each variant runs in `validation/<name>/<variant>/` (created; a variant whose
-output is complete is not run again unless --rerun), then the problem's `report` computes its
-metrics against the analytic or reference result, writes `validation/<name>.png` and returns
-table rows.  `--level smoke` shrinks every problem to seconds (the CI smoke test); `default` is
-the resolution of the table in README; `full` adds the variants that take longer than one 3-hour
-session of the 2-core development machine (a problem's `long` variants).
+"""The problems of `galsph validate`: each one a run directory `runs/<name>/` (pressure-entropy
+config) and its variants (the density-entropy twin, a boosted copy, resolutions, kernels: that
+config with `--set` overrides), the overrides of each level, and its `report`, which computes
+the metrics of the finished variants against the analytic or reference result, writes
+`<out>/<name>.png` and returns the table rows.
 """
 from __future__ import annotations
 
-import json
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from . import validation as V
-from .io.atomic import atomic_text
-from .io.snapshot import read_snapshot
+from ..analysis import snapshots
+from ..io.snapshot import read_snapshot
+from .measures import (blob_marks, blob_series, convergence_order, corner_fill, disk_series,
+                       fit_amplitude_growth, galilean_difference, gresho_l1, kh_growth_series,
+                       kh_theory, mode_series, orbits_survived, overturn, problem_config,
+                       spectrum_slope, square_metrics, turbulence_series)
+from .plots import (blob_plot, disk_plot, galilean_plot, gresho_plot, kh_growth_plot,
+                    kh_rollup_plot, square_plot, turbulence_plot)
 
-RUNS = Path(__file__).resolve().parents[1] / "runs"
+RUNS = Path(__file__).resolve().parents[2] / "runs"
 DENSITY = {"hydro.scheme": "density-entropy"}
 COND = {"hydro.conductivity": 0.25}                 # GIZMO's default alpha_C
 
@@ -52,11 +50,11 @@ class Row:
         return [self.problem, self.metric, self.psph, self.density, self.reference, verdict]
 
 
+# -- reports ---------------------------------------------------------------------------------------
 def _last(rundir):
-    return V.snapshots(Path(rundir) / "output")[-1][1]
+    return snapshots(Path(rundir) / "output")[-1][1]
 
 
-# -- reports ------------------------------------------------------------------------------------
 def _used(rundir):
     """The resolved config a variant ran with (its output/used_parameters.toml)."""
     import tomllib
@@ -66,7 +64,7 @@ def _used(rundir):
 
 def _near(rundir, t):
     """The snapshot of a run whose time is nearest to t."""
-    return min(V.snapshots(Path(rundir) / "output"), key=lambda x: abs(x[0] - t))[1]
+    return min(snapshots(Path(rundir) / "output"), key=lambda x: abs(x[0] - t))[1]
 
 
 def report_square(prob, dirs, out, level):
@@ -74,11 +72,11 @@ def report_square(prob, dirs, out, level):
     t_end = read_snapshot(_last(dirs["P-SPH"]))[1]["Time"]
     times = sorted({min(1.0, t_end), t_end})            # the issue's t = 1 and 10 (smoke: one)
     snaps = {(k, t): read_snapshot(_near(d, t)) for k, d in dirs.items() for t in times}
-    m = {key: V.square_metrics(p, h, P0) for key, (p, h) in snaps.items()}
-    p0, h0 = read_snapshot(V.snapshots(Path(dirs["P-SPH"]) / "output")[0][1])
-    fill0 = V.corner_fill(p0, h0["BoxSizeXYZ"])          # the ICs' (lattice rows in a corner)
-    V.square_plot({f"{k}, t = {t:g}": v for (k, t), v in snaps.items()
-                   if t == times[-1] or "conductivity" not in k}, out / "square.png", P0)
+    m = {key: square_metrics(p, h, P0) for key, (p, h) in snaps.items()}
+    p0, h0 = read_snapshot(snapshots(Path(dirs["P-SPH"]) / "output")[0][1])
+    fill0 = corner_fill(p0, h0["BoxSizeXYZ"])          # the ICs' (lattice rows in a corner)
+    square_plot({f"{k}, t = {t:g}": v for (k, t), v in snaps.items()
+                 if t == times[-1] or "conductivity" not in k}, out / "square.png", P0)
     rows = []
     for t in times:
         a, b = m["P-SPH", t], m["density SPH", t]
@@ -120,17 +118,17 @@ def report_galilean(prob, dirs, out, level):
         if b not in dirs:
             continue
         pts = []
-        for (t, pa), (_, pb) in zip(V.snapshots(Path(dirs[a]) / "output"),
-                                    V.snapshots(Path(dirs[b]) / "output")):
+        for (t, pa), (_, pb) in zip(snapshots(Path(dirs[a]) / "output"),
+                                    snapshots(Path(dirs[b]) / "output")):
             A, hA = read_snapshot(pa)
             B, _ = read_snapshot(pb)
             if name.endswith("1e-13"):             # same frame: compare directly
-                d = V.galilean_difference(A, B, hA, [0.0, 0.0], c)
+                d = galilean_difference(A, B, hA, [0.0, 0.0], c)
             else:
-                d = V.galilean_difference(A, B, hA, boost, c)
+                d = galilean_difference(A, B, hA, boost, c)
             pts.append((t, d["dv"], d["dx"]))
         curves[name] = np.array(pts)
-    V.galilean_plot(curves, out / "galilean.png")
+    galilean_plot(curves, out / "galilean.png")
     t_end = curves["P-SPH boosted"][-1, 0]
     res = prob.levels.get(level, {}).get("ics.resolution", prob.variants["P-SPH"]["ics.resolution"])
     dp, dd = curves["P-SPH boosted"][-1], curves["density SPH boosted"][-1]
@@ -150,11 +148,11 @@ def report_galilean(prob, dirs, out, level):
 
 
 def report_kh_growth(prob, dirs, out, level):
-    ics, U0, sigma_lin = V.kh_theory(RUNS / prob.rundir)
+    ics, U0, sigma_lin = kh_theory(RUNS / prob.rundir)
     series, rows = {}, []
     for label, d in dirs.items():
-        series[label] = V.kh_growth_series(Path(d) / "output", ics["mode"], U0)
-    V.kh_growth_plot(series, sigma_lin, out / "kh_growth.png")
+        series[label] = kh_growth_series(Path(d) / "output", ics["mode"], U0)
+    kh_growth_plot(series, sigma_lin, out / "kh_growth.png")
     for label, (t, e, em, sigma, t0, t1) in series.items():
         if not label.startswith("P-SPH") or label.endswith("boosted"):
             continue
@@ -183,14 +181,14 @@ def report_gresho(prob, dirs, out, level):
     for label, d in dirs.items():
         p, h = read_snapshot(_last(d))
         t = h["Time"]
-        val, r, vphi = V.gresho_l1(p, h)
+        val, r, vphi = gresho_l1(p, h)
         l1[label] = (int(prob.variants[label].get("ics.resolution", 64)), val)
         profiles[f"{label}: L1 = {val:.3g}"] = (r, vphi)
-    V.gresho_plot(profiles, out / "gresho.png")
+    gresho_plot(profiles, out / "gresho.png")
     for kernel in sorted({k.rsplit(" ", 1)[0] for k in l1}):
         pts = sorted(v for k, v in l1.items() if k.rsplit(" ", 1)[0] == kernel)
         n, e = zip(*pts)
-        order = V.convergence_order(n, e) if len(n) > 1 else float("nan")
+        order = convergence_order(n, e) if len(n) > 1 else float("nan")
         rows.append(Row("gresho", f"L1(v_phi) at t = {t:g}, N = {'/'.join(map(str, n))}^2 ({kernel})",
                         " / ".join(f"{x:.3g}" for x in e), "", f"order {order:.2f} (SPH ~0.5-1)",
                         None, {"kernel": kernel, "n": n, "l1": e, "order": order}))
@@ -200,17 +198,17 @@ def report_gresho(prob, dirs, out, level):
 def report_kh_rollup(prob, dirs, out, level):
     """McNally KH and the contrast-10 contact, per resolution (variants "P-SPH N", "density SPH
     N"; no N: the run directory's): the seeded mode's amplitude at the middle and the end, and
-    the roll-up (V.overturn) at the end, P-SPH against density SPH; McNally: the growth rate
+    the roll-up (overturn) at the end, P-SPH against density SPH; McNally: the growth rate
     against linear theory; contrast 10: P-SPH rolled up by 2 t_KH, density SPH not (its
     surface tension holds the interface single-valued)."""
     name = prob.rundir
-    res = {label: (Path(d) / "output", *V.mode_series(Path(d) / "output", 2))
+    res = {label: (Path(d) / "output", *mode_series(Path(d) / "output", 2))
            for label, d in dirs.items()}
     t_end = min(r[1][-1] for r in res.values())
-    V.kh_rollup_plot(res, [t_end / 3, 2 * t_end / 3, t_end], out / f"{name}.png")
+    kh_rollup_plot(res, [t_end / 3, 2 * t_end / 3, t_end], out / f"{name}.png")
     crit = name == "kh_contrast10"
     if name == "kh_mcnally":
-        _, U0, sigma = V.kh_theory(RUNS / prob.rundir)
+        _, U0, sigma = kh_theory(RUNS / prob.rundir)
     rows = []
     for suffix in sorted({lb.removeprefix("P-SPH") for lb in res if lb.startswith("P-SPH")},
                          key=len):
@@ -226,7 +224,7 @@ def report_kh_rollup(prob, dirs, out, level):
         cells = max(8, _used(dirs["P-SPH" + suffix])["ics"]["resolution"] // 4)
         for scheme in ("P-SPH", "density SPH"):
             p, h = read_snapshot(_last(dirs[scheme + suffix]))
-            over[scheme] = V.overturn(p, h["BoxSizeXYZ"], cells=cells)
+            over[scheme] = overturn(p, h["BoxSizeXYZ"], cells=cells)
         rolled = over["P-SPH"] >= 0.25 and over["density SPH"] < 0.25
         rows.append(Row(name, f"roll-up: fraction of columns (4 spacings wide) with an "
                         f"overturned interface at t = {tp[-1]:g}{at}",
@@ -234,7 +232,7 @@ def report_kh_rollup(prob, dirs, out, level):
                         "P-SPH rolls up (>= 0.25), density SPH does not (< 0.25)" if crit
                         else "", bool(rolled) if crit and level != "smoke" else None, over))
         if name == "kh_mcnally":
-            fits = [V.fit_amplitude_growth(t, a, U0) for t, a in ((tp, ap), (td, ad))]
+            fits = [fit_amplitude_growth(t, a, U0) for t, a in ((tp, ap), (td, ad))]
             cell = [f"{f[0]:.3g} ({100 * (f[0] / sigma - 1):+.0f} %), t = {f[1]:.2f}-{f[2]:.2f}"
                     if f[0] > 0 else "no linear phase in the snapshots" for f in fits]
             rows.append(Row(name, f"growth rate of the amplitude while 2 A_min < A < U0/10{at}",
@@ -244,12 +242,12 @@ def report_kh_rollup(prob, dirs, out, level):
 
 
 def report_blob(prob, dirs, out, level):
-    ics, gamma = V.problem_config(RUNS / prob.rundir)
+    ics, gamma = problem_config(RUNS / prob.rundir)
     res = {}
     for label, d in dirs.items():
-        res[label] = (*V.blob_series(Path(d) / "output", ics, gamma), Path(d) / "output")
-    marks = V.blob_marks(res["P-SPH"][0])
-    V.blob_plot(res, out / "blob.png", marks)
+        res[label] = (*blob_series(Path(d) / "output", ics, gamma), Path(d) / "output")
+    marks = blob_marks(res["P-SPH"][0])
+    blob_plot(res, out / "blob.png", marks)
 
     def at(t, f, x):
         return float(np.interp(x, t, f))
@@ -276,14 +274,14 @@ def report_turbulence(prob, dirs, out, level):
     t_steady = 0.5 if level == "smoke" else 6.0
     res, rows = {}, []
     for label, d in dirs.items():
-        res[label] = V.turbulence_series(Path(d) / "output", t_steady)
-    V.turbulence_plot(res, k_fit, out / "turbulence.png")
+        res[label] = turbulence_series(Path(d) / "output", t_steady)
+    turbulence_plot(res, k_fit, out / "turbulence.png")
     vals = {}
     for label, (t, mach, k, E, _) in res.items():
         comp = E * k ** (5.0 / 3.0)
         ref = np.interp(k_fit[0], k, comp)
         below = np.flatnonzero((k > k_fit[0]) & (comp < 0.5 * ref))
-        vals[label] = (V.spectrum_slope(k, E, *k_fit), float(np.mean(mach[t >= t_steady])),
+        vals[label] = (spectrum_slope(k, E, *k_fit), float(np.mean(mach[t >= t_steady])),
                        float(k[below[0]]) if below.size else float("nan"),
                        float(k[np.argmax(E)]))
     a, b = vals["P-SPH"], vals["density SPH"]
@@ -301,12 +299,12 @@ BOOST = [142.3, -31.4]
 def report_keplerian(prob, dirs, out, level):
     """Orbits the ring survives (>= 80 % of it on circular orbits) and the drift of j(r) at half
     the shortest run (the maps of the PNG: the constant-alpha ring is gone, the others not)."""
-    t_map = min(V.snapshots(Path(d) / "output")[-1][0] for d in dirs.values()) / 2
-    results = {label: V.disk_series(Path(d) / "output", t_map=t_map) for label, d in dirs.items()}
-    V.disk_plot(results, out / "keplerian.png")
+    t_map = min(snapshots(Path(d) / "output")[-1][0] for d in dirs.values()) / 2
+    results = {label: disk_series(Path(d) / "output", t_map=t_map) for label, d in dirs.items()}
+    disk_plot(results, out / "keplerian.png")
     summary = {}
     for label, (t, f, prof, _, _, tm) in results.items():
-        orbits, intact = V.orbits_survived(t, f)
+        orbits, intact = orbits_survived(t, f)
         inner = (prof["r"] > 0.75) & (prof["r"] < 1.75)
         summary[label] = (orbits, intact, float(f[-1]),
                           float(np.nanmax(np.abs(prof["j_rel"][inner]))), tm / (2 * np.pi))
@@ -322,8 +320,11 @@ def report_keplerian(prob, dirs, out, level):
                 f"{cd[3]:.3g}; constant alpha: {const[3]:.3g}", f"{dens[3]:.3g}", "0")]
 
 
+# -- the suite -------------------------------------------------------------------------------------
 GALILEAN = {"ics.resolution": 32, "simulation.t_end": 1.0, "output.interval": 0.1,
             "output.times": []}
+
+
 PROBLEMS = {
     "square": Problem("square", {"P-SPH": {}, "density SPH": DENSITY,
                                  "P-SPH + conductivity": COND,
@@ -387,152 +388,9 @@ PROBLEMS = {
 }
 
 
-def _smoke_variants(name, prob):
+def smoke_variants(name, prob):
     """At smoke level: the higher resolutions dropped (kh_growth 256; gresho 64 and 128), and
     conductivity only on the square."""
     return {k: v for k, v in prob.variants.items()
             if not any(n in k for n in ("64", "128", "256"))
             and (name == "square" or "conductivity" not in k)}
-
-
-# -- running -----------------------------------------------------------------------------------
-class Interrupted(RuntimeError):
-    """A variant stopped cleanly before its end (STOP file, signal); `galsph validate` again
-    continues it from its checkpoint."""
-
-
-def _newest_meta(dest: Path):
-    """The metadata of a variant's newest checkpoint, None if it has none."""
-    from .io import checkpoint as ckpt
-    found = ckpt.checkpoints(dest / "output" / "restart")
-    return ckpt.read_meta(found[0]) if found else None
-
-
-def _reached(src: Path, dest: Path, sets: dict):
-    """None if dest has no checkpoint that runs/<src> with `sets` may continue (none, or the ICs
-    or physics differ); else whether its newest checkpoint has reached that config's t_end."""
-    from .config import ICS_SECTION, physics_changes, plain
-    from .run import configure
-    meta = _newest_meta(dest)
-    if meta is None:
-        return None
-    old, new = meta["config"], plain(configure(src, sets).config.as_dict())
-    if old.get(ICS_SECTION) != new.get(ICS_SECTION) or physics_changes(old, new):
-        return None
-    return meta["integrator"]["t"] >= new["simulation"]["t_end"]
-
-
-def run_variant(src: Path, dest: Path, overrides: dict, rerun=False) -> Path:
-    """Run runs/<src>/config.toml with overrides in `dest`: skipped when already complete,
-    continued from its checkpoint when it was stopped or when the resolved config (runs/<src>
-    with the overrides) changed only where a restart may change it (a later t_end, other output
-    times), else started afresh.  dest/overrides.txt records the overrides."""
-    from .run import Run
-    sets = dict(overrides) | {"output.progress": False}
-    done = None if rerun else _reached(src, dest, sets)
-    if done is not None:
-        shutil.copy(src / "config.toml", dest / "config.toml")
-        (dest / "overrides.txt").write_text(repr(sorted(overrides.items())) + "\n")
-        if done:
-            return dest
-        out = Run(dest, sets, restart=True).execute()
-    else:
-        if dest.exists():
-            shutil.rmtree(dest)
-        dest.mkdir(parents=True)
-        shutil.copy(src / "config.toml", dest / "config.toml")
-        (dest / "overrides.txt").write_text(repr(sorted(overrides.items())) + "\n")
-        out = Run(dest, sets).execute()
-    if out.stopped:
-        raise Interrupted(f"{dest}: stopped ({out.stopped}); run galsph validate again to "
-                          "continue it")
-    return dest
-
-
-def _variants(names, level, out):
-    """(name, problem, {label: (run directory, overrides)}) of the named problems."""
-    names = list(names or PROBLEMS)
-    unknown = [n for n in names if n not in PROBLEMS]
-    if unknown:
-        raise ValueError(f"unknown validation problem {unknown[0]!r}: must be one of "
-                         + ", ".join(PROBLEMS))
-    for name in names:
-        prob = PROBLEMS[name]
-        variants = (_smoke_variants(name, prob) if level == "smoke" else
-                    prob.variants | prob.long if level == "full" else prob.variants)
-        yield name, prob, {label: (Path(out) / name / label.replace(" ", "_").replace("/", "-"),
-                                   dict(sets) | prob.levels.get(level, {}))
-                           for label, sets in variants.items()}
-
-
-def status(names=None, level="default", out="validation") -> list[str]:
-    """One line per variant: complete, its newest checkpoint (where the next `galsph validate`
-    continues it; a variant running now shows its last one), or not run."""
-    lines = []
-    for name, _, variants in _variants(names, level, out):
-        for label, (dest, _) in variants.items():
-            meta = _newest_meta(dest)
-            if meta is None:
-                state = "not run"
-            else:
-                t, t_end = meta["integrator"]["t"], meta["config"]["simulation"]["t_end"]
-                state = (f"complete (t = {t:g})" if t >= t_end else
-                         f"checkpoint at t = {t:g} of {t_end:g} (step "
-                         f"{meta['integrator']['step_count']})")
-            lines.append(f"{name:14s} {label:26s} {state:44s} {dest}")
-    return lines
-
-
-def validate(names=None, level="default", out="validation", rerun=False, echo=print,
-             only=()):
-    """Run the named problems (all by default); returns the table rows.  `only`: run just these
-    variants (e.g. two long ones side by side, one per process); a problem is reported once
-    every variant of it is complete."""
-    out = Path(out)
-    rows = []
-    chosen = list(_variants(names, level, out))
-    labels = {lb for _, _, variants in chosen for lb in variants}
-    unknown = [lb for lb in only if lb not in labels]
-    if unknown:
-        raise ValueError(f"--variant {unknown[0]!r}: not a variant of " + ", ".join(
-            n for n, _, _ in chosen) + f" at level {level}; its variants: "
-            + ", ".join(sorted(labels)))
-    for name, prob, variants in chosen:
-        dirs = {}
-        for label, (dest, sets) in variants.items():
-            if only and label not in only:
-                continue
-            echo(f"galsph validate: {name}: {label}")
-            dirs[label] = run_variant(RUNS / prob.rundir, dest, sets, rerun)
-        waiting = [lb for lb, (dest, sets) in variants.items() if lb not in dirs and not
-                   _reached(RUNS / prob.rundir, dest, sets)]
-        if waiting:
-            echo(f"galsph validate: {name}: reported once these are complete: "
-                 + ", ".join(waiting))
-            continue
-        dirs = {lb: dest for lb, (dest, _) in variants.items()}
-        got = prob.report(prob, dirs, out, level)
-        atomic_text(out / name / f"rows_{level}.json",
-                    json.dumps([[r.cells(), None if r.ok is None else bool(r.ok)]
-                                for r in got], indent=1))
-        rows += got
-    return rows
-
-
-def collected_table(out, level) -> str:
-    """The table of every problem validated so far at `level` under `out` (each `galsph
-    validate NAME` leaves its rows in out/NAME/rows_LEVEL.json), in the registry's order."""
-    lines = []
-    for name in PROBLEMS:
-        f = Path(out) / name / f"rows_{level}.json"
-        if f.exists():
-            lines += [Row(*cells[:5], ok) for cells, ok in json.loads(f.read_text())]
-    return table(lines)
-
-
-def table(rows) -> str:
-    """A markdown table of the rows."""
-    head = ["problem", "metric", "P-SPH", "density SPH", "reference / criterion", "pass"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    lines += ["| " + " | ".join(r.cells()) + " |" for r in rows]
-    return "\n".join(lines)
