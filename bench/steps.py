@@ -19,17 +19,13 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def main():
     from galsph import run as R
-    from galsph import units
     from galsph.cli import _overrides
-    from galsph.hydro import Hydro
-    from galsph.integrator import Integrator
     ap = argparse.ArgumentParser()
     ap.add_argument("rundir", nargs="?", default=str(ROOT / "runs" / "kh_contrast10"))
     ap.add_argument("--set", action="append", default=None)
@@ -41,9 +37,9 @@ def main():
     s = R.prepare(Path(a.rundir), _overrides(sets))
     if s.config.gravity["on"]:
         sys.exit("bench/steps.py: self-gravity runs are not supported (hydro only)")
-    tm = s.config.time
     t0 = s.config.simulation["t_begin"]
-    hydro = Hydro(s.hydro_params, s.period)
+    it = R.make_integrator(s)
+    hydro = it.hydro
     spent = {"density": 0.0, "force": 0.0}
     for name in spent:
         f = getattr(hydro, name)
@@ -54,13 +50,6 @@ def main():
             spent[_name] += time.perf_counter() - w
             return out
         setattr(hydro, name, timed)
-    hyd = s.config.hydro
-    u_min = max(hyd["min_u"], units.u_from_temperature(
-        hyd["min_temperature"], hyd["mean_molecular_weight"], hyd["gamma"]))
-    it = Integrator(s.parts, hydro, s.period, courant=tm["courant"],
-                    dt_max=tm["dt_max"] or a.t_end, dt_min=tm["dt_min"], t_begin=t0,
-                    individual=tm["individual"], limiter=tm["limiter"], u_min=u_min,
-                    sources=list(s.sources.values()))
     it.start(**s.thermal)
     it.step(t0 + a.t_end)                  # compiles or loads every kernel once
     it.energies()

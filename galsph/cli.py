@@ -138,17 +138,10 @@ def _validate(args):
 
 def _ics(args):
     """Initial conditions with converged smoothing lengths, densities and entropies."""
-    from . import units
-    from .hydro import Hydro
-    from .integrator import Integrator
-    from .io.snapshot import write_snapshot
-    from .run import prepare
+    from .run import make_integrator, prepare, write_run_snapshot
     s = prepare(args.rundir, _overrides(args.set))
     out = args.rundir / s.config.output["directory"]
-    sim = s.config.simulation
-    hydro = Hydro(s.hydro_params, s.period)
-    integ = Integrator(s.parts, hydro, s.period, courant=s.config.time["courant"],
-                       dt_max=0.0, dt_min=0.0, t_begin=sim["t_begin"])
+    integ = make_integrator(s)
     try:
         integ.start(**s.thermal)
     except RuntimeError as exc:              # HydroError, StateError: numerical failure
@@ -156,10 +149,7 @@ def _ics(args):
         return 1
     out.mkdir(parents=True, exist_ok=True)
     path = out / "ics.hdf5"
-    write_snapshot(path, integ.parts, time=sim["t_begin"], box_size=s.box,
-                   dimensions=s.hydro_params.dim, gamma=s.hydro_params.gamma,
-                   scheme=s.hydro_params.scheme, kernel=s.hydro_params.kernel,
-                   periodic=sim["periodic"], grav_const=units.G_CODE)
+    write_run_snapshot(path, s, integ)
     print(f"galsph: {integ.parts.n} particles written to {path}")
     return 0
 

@@ -1,9 +1,12 @@
 """TOML config -> frozen per-section objects, with defaults, validation and used_parameters.toml.
 
-Every key is declared once in `SCHEMA` (type, default, allowed values or range).  Unknown
+Every key is declared once: the core sections in `SCHEMA`, each physics module's section in that
+module (its SCHEMA, passed in as `sections` by the run layer, galsph.physics.SECTIONS).  Unknown
 sections or keys, wrong types and out-of-range values raise `ConfigError`, whose message is one
 line naming the file, the key and what is allowed.  `[ics]` holds the problem name and that
 problem's own keys, validated against the schema the IC generator declares (see galsph.ics).
+Checks that need the run's time span (t_end, output times; comoving runs take it from
+[cosmology]) are made by galsph.run.configure.
 """
 from __future__ import annotations
 
@@ -75,14 +78,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "dimensions": Key("int", 3, choices=(1, 2, 3)),
         "box_size": Key("floats", REQUIRED, length=(1, 2, 3), min=0.0, exclusive_min=True),
         "periodic": Key("bool", True),
-        "t_begin": _num(0.0, default=0.0),
-        "t_end": _num(0.0, excl=True),
+        "t_begin": _num(0.0, default=0.0, help="physical-time runs (comoving: [cosmology])"),
+        "t_end": _num(0.0, default=0.0, help="required for physical-time runs, > t_begin"),
         "seed": _num(0, INT64, default=42, kind="int"),
-    },
-    "units": {
-        "length_in_cm": _num(0.0, excl=True, default=3.085677580962325e21),
-        "mass_in_g": _num(0.0, excl=True, default=1.98841586e43),
-        "velocity_in_cm_per_s": _num(0.0, excl=True, default=1.0e5),
     },
     "hydro": {
         "scheme": Key("str", "pressure-entropy", choices=("pressure-entropy", "density-entropy")),
@@ -120,7 +118,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "gravity": {
         "on": Key("bool", False, help="self-gravity of all particles (tree, galsph.gravity)"),
         "G": _num(0.0, default=0.0, help="gravitational constant in code units; 0 = the "
-                                         "physical value for [units]"),
+                                         "physical value (kpc, 1e10 Msun, km/s)"),
         "opening": Key("str", "bh", choices=("bh", "relative")),
         "theta": _num(0.0, 2.0, default=0.7, excl=True),
         "err_tol_force": _num(0.0, 1.0, default=0.005, excl=True),
@@ -130,36 +128,27 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "softening": Key("table", {"gas": 0.0, "dm": 0.0, "stars": 0.0},
                          table={"gas": _num(0.0, default=0.0), "dm": _num(0.0, default=0.0),
                                 "stars": _num(0.0, default=0.0)},
-                         help="spline-kernel support length per type (Newtonian beyond it)"),
+                         help="spline-kernel support length per type (Newtonian beyond it); "
+                              "comoving in comoving runs"),
+        "max_physical_softening": Key("table", {"gas": 0.0, "dm": 0.0, "stars": 0.0},
+                                      table={"gas": _num(0.0, default=0.0),
+                                             "dm": _num(0.0, default=0.0),
+                                             "stars": _num(0.0, default=0.0)},
+                                      help="comoving runs: the largest physical support length "
+                                           "per type, eps(a) = min(softening, this / a); 0 = "
+                                           "no cap"),
     },
     "output": {
-        "times": Key("floats", default=[]),
-        "interval": _num(0.0, default=0.0, help="0 = only the listed times and t_end"),
+        "times": Key("floats", default=[], help="snapshot times (physical-time runs)"),
+        "redshifts": Key("floats", default=[], help="snapshot redshifts (comoving runs)"),
+        "scale_factors": Key("floats", default=[], help="snapshot scale factors (comoving runs)"),
+        "interval": _num(0.0, default=0.0, help="snapshot every this much of the timeline (t, "
+                                                "or ln a when comoving); 0 = only the listed "
+                                                "times and the end"),
         "directory": Key("str", "output"),
         "basename": Key("str", "snapshot"),
         "energy_every": _num(1, INT64, default=1, kind="int"),
         "progress": Key("bool", True, help="progress line on the terminal (also --quiet)"),
-    },
-    "potential": {
-        "type": Key("str", "none", choices=("none", "point_mass", "hernquist")),
-        "M": Key("float", 1.0, min=0.0, exclusive_min=True, help="mass (code units)"),
-        "G": Key("float", 0.0, min=0.0, help="gravitational constant; 0 = the physical value"),
-        "softening": Key("float", 0.0, min=0.0, help="point_mass: Plummer softening length"),
-        "a": Key("float", 1.0, min=0.0, exclusive_min=True, help="hernquist: scale radius"),
-        "centre": Key("floats", [], help="position of the centre (default: the box centre)"),
-        "timestep_fraction": Key("float", 0.01, min=0.0, max=1.0, exclusive_min=True,
-                                 help="dt <= this fraction of the local orbital period"),
-    },
-    "turbulence": {
-        "on": Key("bool", False, help="solenoidal Ornstein-Uhlenbeck driving (periodic 3D cube)"),
-        "acceleration": _num(0.0, default=0.2, excl=True, help="rms of each Cartesian component of the field (rms |a| is sqrt(3) "
-                             "times this)"),
-        "k_min": _num(0.0, 32.0, default=1.0, excl=True, help="driven |n| range, k = 2 pi n / L"),
-        "k_max": _num(0.0, 32.0, default=3.0, excl=True),
-        "t_corr": _num(0.0, default=1.0, excl=True, help="correlation time of the OU process"),
-        "dt_update": _num(0.0, default=0.01, excl=True, help="the field changes at multiples "
-                                                             "of this"),
-        "seed": _num(0, INT64, default=1, kind="int"),
     },
     "restart": {
         "every_minutes": _num(0.0, default=60.0, help="checkpoint every this many minutes of "
@@ -174,7 +163,13 @@ SCHEMA: dict[str, dict[str, Key]] = {
 }
 
 # what a restart may change: everything else must equal the checkpoint's value (DESIGN §4.5)
-RESTART_MUTABLE = {"output": None, "restart": None, "simulation": ("t_end",)}
+RESTART_MUTABLE = {"output": None, "restart": None, "simulation": ("t_end",),
+                   "cosmology": ("a_end", "z_end")}
+
+# sections of older versions, with the only values the code now runs with: a checkpoint that
+# has them continues, one with other values is refused
+RETIRED = {"units": {"length_in_cm": 3.085677580962325e21, "mass_in_g": 1.98841586e43,
+                     "velocity_in_cm_per_s": 1.0e5}}
 
 ICS_SECTION = "ics"
 
@@ -280,18 +275,21 @@ def parse_section(raw: dict, schema: dict[str, Key], file: str, section: str) ->
 class Config:
     file: str
     simulation: MappingProxyType
-    units: MappingProxyType
     hydro: MappingProxyType
     time: MappingProxyType
     gravity: MappingProxyType
     output: MappingProxyType
-    potential: MappingProxyType
-    turbulence: MappingProxyType
     restart: MappingProxyType
+    modules: dict                  # module section name -> MappingProxyType of its keys
     ics: MappingProxyType          # raw; validated by the problem's own schema in run.py
 
+    def section(self, name) -> MappingProxyType:
+        """A core or module section by name."""
+        return self.modules[name] if name in self.modules else getattr(self, name)
+
     def as_dict(self) -> dict:
-        return {s: plain(getattr(self, s)) for s in (*SCHEMA, ICS_SECTION)}
+        return {s: plain(getattr(self, s)) for s in SCHEMA} | \
+            {s: plain(v) for s, v in self.modules.items()} | {ICS_SECTION: plain(self.ics)}
 
 
 def read_toml(path: Path) -> dict:
@@ -307,8 +305,11 @@ def read_toml(path: Path) -> dict:
         raise ConfigError(f"{path}: cannot be read ({exc.strerror})") from None
 
 
-def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
-    """Validate a parsed TOML document (plus `section.key` overrides) into a Config."""
+def from_dict(raw: dict, file: str, overrides: dict | None = None,
+              sections: dict | None = None) -> Config:
+    """Validate a parsed TOML document (plus `section.key` overrides) into a Config; sections:
+    the modules' {section name: schema}."""
+    schemas = dict(SCHEMA) | dict(sections or {})
     raw = {k: (dict(v) if isinstance(v, dict) else v) for k, v in raw.items()}
     for dotted, value in (overrides or {}).items():     # section.key or section.table.key
         *path, key = dotted.split(".")
@@ -322,11 +323,11 @@ def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
             table = inner
         table[key] = value
     for name in raw:
-        if name not in SCHEMA and name != ICS_SECTION:
+        if name not in schemas and name != ICS_SECTION:
             raise ConfigError(f"{file}: unknown section [{toml_repr(name)[1:-1]}]; allowed sections: "
-                              + ", ".join([*SCHEMA, ICS_SECTION]))
+                              + ", ".join([*schemas, ICS_SECTION]))
     sections = {name: MappingProxyType(parse_section(raw.get(name, {}), schema, file, name))
-                for name, schema in SCHEMA.items()}
+                for name, schema in schemas.items()}
     ics = raw.get(ICS_SECTION)
     if not isinstance(ics, dict):
         given = "is required" if ics is None else f"= {toml_repr(ics)}: must be"
@@ -336,23 +337,11 @@ def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
     if len(sim["box_size"]) != sim["dimensions"]:
         raise ConfigError(f"{file}: [simulation] box_size = {toml_repr(sim['box_size'])}: must "
                           f"have one entry per dimension (dimensions = {sim['dimensions']})")
-    if sim["t_end"] <= sim["t_begin"]:
-        raise ConfigError(f"{file}: [simulation] t_end = {sim['t_end']:g}: must be > t_begin "
-                          f"= {sim['t_begin']:g}")
     hyd = sections["hydro"]
     if hyd["alpha_min"] > hyd["alpha_max"]:
         raise ConfigError(f"{file}: [hydro] alpha_min = {hyd['alpha_min']:g}: must be <= "
                           f"alpha_max = {hyd['alpha_max']:g}")
-    for t in sections["output"]["times"]:
-        if not sim["t_begin"] <= t <= sim["t_end"]:
-            raise ConfigError(f"{file}: [output] times contains {t:g}: must be in "
-                              f"[t_begin, t_end] = [{sim['t_begin']:g}, {sim['t_end']:g}]")
     out = sections["output"]
-    span = sim["t_end"] - sim["t_begin"]
-    if out["interval"] > 0 and span / out["interval"] > MAX_OUTPUTS:
-        raise ConfigError(f"{file}: [output] interval = {out['interval']:g}: gives "
-                          f"{span / out['interval']:.3g} snapshots in [t_begin, t_end]; must be "
-                          f">= (t_end - t_begin) / {MAX_OUTPUTS} = {span / MAX_OUTPUTS:.3g}")
     base = out["basename"]
     if not base or "/" in base or base in (".", "..") or len(base.encode()) > MAX_NAME - 20:
         raise ConfigError(f"{file}: [output] basename = {toml_repr(base)}: must be a file name "
@@ -361,17 +350,6 @@ def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
     if grav["on"] and grav["softening"]["gas"] <= 0:
         raise ConfigError(f"{file}: [gravity] softening.gas = {grav['softening']['gas']:g}: must "
                           "be > 0 when gravity is on (spline support length)")
-    centre = sections["potential"]["centre"]
-    if centre and len(centre) != sim["dimensions"]:
-        raise ConfigError(f"{file}: [potential] centre = {toml_repr(centre)}: must have one "
-                          f"entry per dimension (dimensions = {sim['dimensions']})")
-    turb = sections["turbulence"]
-    if turb["on"] and not (sim["dimensions"] == 3 and sim["periodic"] and
-                           len(set(sim["box_size"])) == 1):
-        raise ConfigError(f"{file}: [turbulence] on = true: needs a periodic cube in 3D "
-                          "([simulation] dimensions = 3, periodic = true, equal box_size)")
-    if turb["k_max"] < turb["k_min"]:
-        raise ConfigError(f"{file}: [turbulence] k_max = {turb['k_max']:g}: must be >= k_min")
     d = sections["output"]["directory"]
     if (not d or Path(d).is_absolute() or ".." in Path(d).parts or Path(d) == Path(".")
             or any(len(part.encode()) > MAX_NAME for part in Path(d).parts)):
@@ -381,11 +359,13 @@ def from_dict(raw: dict, file: str, overrides: dict | None = None) -> Config:
     tm = sections["time"]
     if tm["dt_min"] > 0 and tm["dt_max"] > 0 and tm["dt_min"] > tm["dt_max"]:
         raise ConfigError(f"{file}: [time] dt_min = {tm['dt_min']:g}: must be <= dt_max")
-    return Config(file=file, ics=MappingProxyType(ics), **sections)
+    core = {k: v for k, v in sections.items() if k in SCHEMA}
+    modules = {k: v for k, v in sections.items() if k not in SCHEMA}
+    return Config(file=file, ics=MappingProxyType(ics), modules=modules, **core)
 
 
-def load(path, overrides: dict | None = None) -> Config:
-    return from_dict(read_toml(path), str(path), overrides)
+def load(path, overrides: dict | None = None, sections: dict | None = None) -> Config:
+    return from_dict(read_toml(path), str(path), overrides, sections)
 
 
 def write_used(config: Config, resolved_ics: dict, path: Path, resolved: dict | None = None):
@@ -399,11 +379,20 @@ def write_used(config: Config, resolved_ics: dict, path: Path, resolved: dict | 
     atomic_text(path, text)
 
 
-def physics_changes(old: dict, new: dict) -> list[tuple[str, str, Any, Any]]:
+def physics_changes(old: dict, new: dict, sections: dict | None = None
+                    ) -> list[tuple[str, str, Any, Any]]:
     """(section, key, old value, new value) of every setting a restart may not change.  A key
     the checkpoint's (older) config does not have counts as its default, so a newer galsph
-    continues an older run as long as the new settings keep their defaults."""
+    continues an older run as long as the new settings keep their defaults; a retired section
+    counts as absent when it has the values the code now runs with.  sections: the modules'
+    schemas (for their defaults)."""
+    schemas = dict(SCHEMA) | dict(sections or {})
     out = []
+    old = dict(old)
+    for sec, values in RETIRED.items():
+        if sec in old and sec not in new and all(old[sec].get(k, v) == v
+                                                 for k, v in values.items()):
+            del old[sec]
     for sec in sorted(set(old) | set(new)):
         mutable = RESTART_MUTABLE.get(sec, ())
         if sec in RESTART_MUTABLE and mutable is None:
@@ -412,7 +401,7 @@ def physics_changes(old: dict, new: dict) -> list[tuple[str, str, Any, Any]]:
         for key in sorted(set(a) | set(b)):
             if key in mutable:
                 continue
-            schema = SCHEMA.get(sec, {}).get(key)
+            schema = schemas.get(sec, {}).get(key)
             was = a.get(key, plain(schema.default) if key not in a and schema is not None
                         and schema.default is not REQUIRED else None)
             if was != b.get(key):

@@ -433,7 +433,9 @@ class Gravity:
     """Self-gravity of a run: the `[gravity]` settings, softening per particle type."""
 
     def __init__(self, G, opening="bh", theta=0.7, err_tol_force=0.005, softening=None,
-                 box_size=0.0, pm_mesh=0):
+                 box_size=0.0, pm_mesh=0, max_physical=None):
+        """softening: support length per type (comoving in comoving runs); max_physical: its
+        largest physical value per type (0 or absent: no cap), eps_c(a) = min(eps_c, max / a)."""
         self.G = G
         self.opening = opening
         self.theta = theta
@@ -442,26 +444,37 @@ class Gravity:
             raise ValueError("periodic gravity needs the TreePM mesh size (pm_mesh > 0)")
         self.box_size = box_size          # > 0: periodic cube, TreePM
         self.pm_mesh = pm_mesh            # fixed for the run, so the force split stays put
-        soft = dict(softening or {})
-        # support length per particle type 0..5 (gas, dm, disk, bulge, stars, bh)
-        self.by_type = np.array([soft.get("gas", 0.0), soft.get("dm", 0.0), soft.get("dm", 0.0),
-                                 soft.get("dm", 0.0), soft.get("stars", 0.0),
-                                 soft.get("stars", 0.0)])
+        self.by_type = self._per_type(softening)
+        cap = self._per_type(max_physical)
+        self.max_physical = np.where(cap > 0, cap, np.inf)
 
-    def softening(self, parts):
-        return self.by_type[parts.ptype]
+    @staticmethod
+    def _per_type(values):
+        """{gas, dm, stars} -> per particle type 0..5 (gas, dm, disk, bulge, stars, bh)."""
+        v = dict(values or {})
+        return np.array([v.get("gas", 0.0), v.get("dm", 0.0), v.get("dm", 0.0), v.get("dm", 0.0),
+                         v.get("stars", 0.0), v.get("stars", 0.0)])
 
-    def accelerations(self, parts, tree, active, acc, pot):
-        """Write the gravitational acceleration and potential of the active particles."""
-        a_old = np.linalg.norm(acc, axis=1) if self.opening == "relative" else None
-        if a_old is not None and not np.any(a_old[active]):
-            a_old = None                        # first force: BH criterion
+    def softening(self, ptype, a=1.0):
+        """Support length per particle at scale factor a: min(eps_c, eps_phys,max / a)."""
+        return np.minimum(self.by_type, self.max_physical / a)[ptype]
+
+    def accelerations(self, parts, tree, active, acc, pot, acc_long=None, scale_factor=1.0):
+        """Write the gravitational acceleration and potential of the active particles (comoving:
+        g_c and phi_c of the comoving positions); the long-range PM part into acc_long if given,
+        else added to acc."""
+        a_old = None
+        if self.opening == "relative":
+            a_old = acc if acc_long is None else acc + acc_long
+            a_old = np.linalg.norm(a_old, axis=1)
+            if not np.any(a_old[active]):
+                a_old = None                    # first force: BH criterion
         n = np.zeros(parts.n, np.int64)
         L = self.box_size
         period = np.full(3, L) if L > 0 else np.zeros(3)
         mesh = self.pm_mesh
         r_s, r_cut = default_split(L, mesh) if L > 0 else (0.0, 0.0)
-        tree_accelerations(tree, parts.pos, parts.mass, self.softening(parts),
+        tree_accelerations(tree, parts.pos, parts.mass, self.softening(parts.ptype, scale_factor),
                            opening=self.opening, theta=self.theta,
                            err_tol_force=self.err_tol_force, a_old=a_old, G=self.G,
                            active=active, out=(acc, pot, n), period=period, r_s=r_s,
@@ -469,22 +482,27 @@ class Gravity:
         if L > 0:                         # long range on the mesh, from all particles
             a_long, p_long = pm_accelerations(parts.pos, parts.mass, L, mesh, r_s, self.G)
             ia = np.flatnonzero(active)
-            acc[ia] += a_long[ia]
+            if acc_long is None:
+                acc[ia] += a_long[ia]
+            else:
+                acc_long[ia] = a_long[ia]
             pot[ia] += p_long[ia]
 
-    def potential_energy(self, parts, tree):
-        """W = 1/2 sum_i m_i phi_i over all particles (a full walk)."""
+    def potential_energy(self, parts, tree, scale_factor=1.0):
+        """W = 1/2 sum_i m_i phi_i over all particles (a full walk; comoving phi_c)."""
         acc = np.zeros((parts.n, 3))
         pot = np.zeros(parts.n)
-        self.accelerations(parts, tree, np.ones(parts.n, np.bool_), acc, pot)
+        self.accelerations(parts, tree, np.ones(parts.n, np.bool_), acc, pot,
+                           scale_factor=scale_factor)
         return 0.5 * float(np.sum(parts.mass * pot))
 
-    def timestep(self, parts, eta, acc):
-        """dt = sqrt(2 eta eps / |a|) with the Plummer-equivalent eps = softening / 2.8."""
-        a = np.linalg.norm(acc, axis=1)
-        eps = self.softening(parts) / 2.8
+    def timestep(self, ptype, eta, acc, a=1.0):
+        """dt = sqrt(2 eta eps / |acc|) with the Plummer-equivalent eps = softening / 2.8
+        (physical: acc the physical acceleration, eps = a eps_c)."""
+        g = np.linalg.norm(acc, axis=1)
+        eps = a * self.softening(ptype, a) / 2.8
         with np.errstate(divide="ignore"):
-            return np.sqrt(2.0 * eta * eps / a)
+            return np.sqrt(2.0 * eta * eps / g)
 
 
 def accelerations(pos, mass, softening, *, theta=0.7, G=1.0, box_size=None, opening="bh",

@@ -1,20 +1,48 @@
-"""Kick-drift-kick leapfrog with individual power-of-two timesteps (DESIGN §3, psph.md §4).
+"""Kick-drift-kick leapfrog with individual power-of-two timesteps (DESIGN §3, psph.md §4), in
+physical time or comoving (galaxy_physics.md §A).
 
 Particle i steps over [t_0, t_0 + dt_i], dt_i = T / 2^b_i on the integer timeline of the current
-segment (timestep.py; segments end at the output times, where every particle is synchronised):
+segment (timestep.py; segments end at the output times, where every particle is synchronised).
+The hydro, gravity (tree), long-range PM and external accelerations are separate arrays, each
+kicked with its own factor, and so is the entropy:
 
-    v_full = v(t_0) + a(t_0) dt_i/2,   A_full = A(t_0) + (dA/dt)(t_0) dt_i/2       (opening kick)
-    x <- x + v_full (t' - t)                          (every particle, at every sync time t')
-    v(t) = v_full + a (t - t_0 - dt_i/2),  A(t) likewise                            (prediction)
-    at t_0 + dt_i: density and force passes -> a, dA/dt;  v = v_full + a dt_i/2, A likewise
+    v_full = v(t_0) + Σ_k acc_k K_k(t_0, t_mid),  A_full = A(t_0) + dA/dt K_A(t_0, t_mid)  (opening)
+    x <- x + v_full D(t, t')                         (every particle, at every sync time t')
+    v(t) = v_full + Σ_k acc_k K_k(t_mid, t),  A(t) likewise                           (prediction)
+    at t_0 + dt_i: density and force passes -> acc_k, dA/dt;  v = v_full + Σ_k acc_k K_k(t_mid, t_1)
+
+In physical time every factor is the time interval (D = K_k = K_A = Δt).  Comoving (the
+timeline runs in x = ln a; GADGET-2 variables, galaxy_physics.md §A.1): positions x comoving,
+the velocity variable p = a^2 dx/dt, densities rho_c = a^3 rho, A physical (P = A rho^gamma),
+so the scheme's sums in comoving variables give P_c = A rho_c^gamma = a^(3 gamma) P,
+c_c = a^(3(gamma-1)/2) c and v_sig,c likewise.  The factors are ∫ dt / a^p over the interval:
+
+    D        p = 2            dx/dt = p / a^2
+    hydro    p = 3(gamma-1)   dp/dt = a F (p = a v_pec, dv_pec/dt = -H v_pec + F) with
+                              F = -grad_r P / rho = -a^(2 - 3 gamma) grad_x P_c / rho_c, so
+                              dp/dt = A_hyd,c / a^(3(gamma-1)), A_hyd,c the flat-space SPH
+                              acceleration of the comoving sums (both schemes: every term is a
+                              P_c / rho_c^2 grad_x W_c; the viscosity too, hydro/__init__.py)
+    gravity  p = 1            F = -grad_r phi = g_c / a^2 with g_c = -grad_x phi_c from comoving
+                              x and m (the PM part too, its k = 0 mode removed): dp/dt = g_c / a
+    external p = -1           dp/dt = a g for a physical peculiar acceleration g of a module
+    entropy  p = (3 gamma - 1)/2   dA/dt = a^((1 - 3 gamma)/2) (dA/dt)_c, (dA/dt)_c the rate of
+                              the comoving sums (derived in hydro/__init__.py; a^-2 for
+                              gamma = 5/3, *not* the a^-4 of SWIFT's pressure-entropy scheme)
+
+The density pass takes velocity gradients of u = dx/dt = p / a^2 (comoving) with
+du/dt = (dp/dt) / a^2 - 2 H u, so that H_c and rho_c are predicted with div u over physical
+time, and the viscosity switches see the physical velocity gradient grad_r v = grad_x u + H 1
+(hydro/__init__.py).  Every timestep criterion is a physical dt, converted to the timeline with
+Δ ln a = H Δt; dt_max and dt_min are on the timeline (Δ ln a when comoving).
 
 Only particles whose step ends at the next sync time are active there; the others are predicted
 (v, A, H, rho, rho_bar, P, c; psph.md §1.3, §6.5) so that every pass sees the state of the current
 time.  After the closing kick an active particle takes a new bin from the criteria (Courant
-2 C H / v_sig, dt_max, source terms) and the limiter (at most 2 bins above any neighbour, growth
-one bin at a time on the grid); inactive neighbours left more than 2 bins above it are woken up
-(Saitoh & Makino 2009) with the kick correction of Durier & Dalla Vecchia (2012): their opening
-kick is replaced by the kick up to now, their step restarts now in the shorter bin.
+2 C H / v_sig, gravity, dt_max, source terms) and the limiter (at most 2 bins above any
+neighbour, growth one bin at a time on the grid); inactive neighbours left more than 2 bins above
+it are woken up (Saitoh & Makino 2009) with the kick correction of Durier & Dalla Vecchia (2012):
+their opening kick is replaced by the kick up to now, their step restarts now in the shorter bin.
 
 The tree is rebuilt (Morton re-sort) once the particles made active since the last build reach
 `rebuild_fraction` of the gas; in between its node boxes are refitted to the drifted positions.
@@ -28,7 +56,8 @@ from numba import njit, prange
 
 from . import timestep as ts
 from . import tree as treemod
-from .hydro import Hydro
+from .timestep import DRIFT, ENTROPY, EXTERNAL, GRAVITY, HYDRO, table_value
+from .hydro import Frame, Hydro
 from .particles import FIELDS, Particles
 
 
@@ -41,38 +70,73 @@ class StateError(RuntimeError):
         self.ids = [int(i) for i in ids]
 
 
+@njit(cache=True, inline="always")
+def _span(K, dK, x0, dx, row, lo, hi):
+    """∫ dt / a^p of table row `row` between the timeline values lo and hi."""
+    return table_value(K, dK, x0, dx, row, hi) - table_value(K, dK, x0, dx, row, lo)
+
+
 @njit(cache=True, parallel=True)
-def drift_predict(pos, vel, vel_full, acc, A, A_full, dAdt, h, div_v, gas, ti_begin, time_bin,
-                  t_next, t_a, T, ticks, ddt, dim):
-    """x += v_full ddt;  v = v_full + a tau, A = max(A_full + dA/dt tau, A_full/2) with
-    tau = t_next - (t_0 + dt/2) the time since the middle of the particle's step;
-    H *= exp(div v ddt / d) (gas)."""
+def drift_predict(pos, vel, vel_full, acc, acc_grav, acc_pm, acc_ext, A, A_full, dAdt, h, div_v,
+                  gas, ti_begin, time_bin, t_next, t_a, T, ticks, drift, ddt, dim, comoving,
+                  K, dK, x0, dx):
+    """x += v_full D (D = ∫dt/a² from now to t_next, or t_next - t);  the prediction at t_next
+    from the middle of each particle's step, v = v_full + Σ_k acc_k K_k(t_mid, t_next) (hydro,
+    gravity + PM, external), A = max(A_full + dA/dt K_A(t_mid, t_next), A_full/2) (each K is
+    t_next - t_mid in physical time);  H *= exp(div v ddt / d) (gas; ddt the physical time)."""
+    kh = kg = ke = kA = 0.0
+    if comoving:
+        kh = table_value(K, dK, x0, dx, HYDRO, t_next)
+        kg = table_value(K, dK, x0, dx, GRAVITY, t_next)
+        ke = table_value(K, dK, x0, dx, EXTERNAL, t_next)
+        kA = table_value(K, dK, x0, dx, ENTROPY, t_next)
     for i in prange(pos.shape[0]):
         t_mid = t_a + T * (ti_begin[i] / ticks) + 0.5 * T / float(np.int64(1) << time_bin[i])
-        tau = t_next - t_mid
+        if comoving:
+            fh = kh - table_value(K, dK, x0, dx, HYDRO, t_mid)
+            fg = kg - table_value(K, dK, x0, dx, GRAVITY, t_mid)
+            fe = ke - table_value(K, dK, x0, dx, EXTERNAL, t_mid)
+            fA = kA - table_value(K, dK, x0, dx, ENTROPY, t_mid)
+        else:
+            fh = fg = fe = fA = t_next - t_mid
         for k in range(3):
-            pos[i, k] += vel_full[i, k] * ddt
-            vel[i, k] = vel_full[i, k] + acc[i, k] * tau
+            pos[i, k] += vel_full[i, k] * drift
+            vel[i, k] = (vel_full[i, k] + acc[i, k] * fh + (acc_grav[i, k] + acc_pm[i, k]) * fg
+                         + acc_ext[i, k] * fe)
         if gas[i]:
-            A[i] = max(A_full[i] + dAdt[i] * tau, 0.5 * A_full[i])
+            A[i] = max(A_full[i] + dAdt[i] * fA, 0.5 * A_full[i])
             h[i] *= math.exp(min(max(div_v[i] * ddt / dim, -0.7), 0.7))
 
 
 @njit(cache=True)
-def kick(idx, time_bin, T, vel, vel_full, acc, A, A_full, dAdt, A_min, close):
-    """Half kicks of the particles idx, dt = T / 2^b:
-    opening  v_full = v + a dt/2,   A_full = max(A + dA/dt dt/2, A/2);
-    closing  v = v_full += a dt/2,  A = A_full = max(A_full + dA/dt dt/2, A_full/2, A_min)
-    (A_min aligned with idx, or empty for no floor)."""
+def kick(idx, time_bin, ti_begin, t_a, T, ticks, comoving, K, dK, x0, dx, vel, vel_full, acc,
+         acc_grav, acc_pm, acc_ext, A, A_full, dAdt, A_min, close):
+    """Half kicks of the particles idx (step dt = T / 2^b from t_0 = t_a + T ti_begin / ticks),
+    each acceleration with its own factor K_k over the half step (dt/2 in physical time):
+    opening  v_full = v + Σ_k acc_k K_k(t_0, t_mid),   A_full = max(A + dA/dt K_A, A/2);
+    closing  v = v_full += Σ_k acc_k K_k(t_mid, t_1),  A = A_full = max(A_full + dA/dt K_A,
+    A_full/2, A_min)  (A_min aligned with idx, or empty for no floor)."""
     floor = A_min.shape[0] > 0
     for t in range(idx.shape[0]):
         i = idx[t]
         half = 0.5 * (T / float(np.int64(1) << time_bin[i]))
+        if comoving:
+            lo = t_a + T * (ti_begin[i] / ticks)
+            if close:
+                lo += half
+            hi = lo + half
+            fh = _span(K, dK, x0, dx, HYDRO, lo, hi)
+            fg = _span(K, dK, x0, dx, GRAVITY, lo, hi)
+            fe = _span(K, dK, x0, dx, EXTERNAL, lo, hi)
+            fA = _span(K, dK, x0, dx, ENTROPY, lo, hi)
+        else:
+            fh = fg = fe = fA = half
         if close:
             for k in range(3):
-                vel_full[i, k] += acc[i, k] * half
+                vel_full[i, k] += (acc[i, k] * fh + (acc_grav[i, k] + acc_pm[i, k]) * fg
+                                   + acc_ext[i, k] * fe)
                 vel[i, k] = vel_full[i, k]
-            a = A_full[i] + dAdt[i] * half
+            a = A_full[i] + dAdt[i] * fA
             if a < 0.5 * A_full[i]:             # comparisons keep a NaN for check_state
                 a = 0.5 * A_full[i]
             if floor and not a >= A_min[t]:     # a NaN floor gives NaN too
@@ -81,21 +145,36 @@ def kick(idx, time_bin, T, vel, vel_full, acc, A, A_full, dAdt, A_min, close):
             A[i] = a
         else:
             for k in range(3):
-                vel_full[i, k] = vel[i, k] + acc[i, k] * half
-            a = A[i] + dAdt[i] * half
+                vel_full[i, k] = (vel[i, k] + acc[i, k] * fh + (acc_grav[i, k] + acc_pm[i, k]) * fg
+                                  + acc_ext[i, k] * fe)
+            a = A[i] + dAdt[i] * fA
             if a < 0.5 * A[i]:
                 a = 0.5 * A[i]
             A_full[i] = a
 
 
+@njit(cache=True, parallel=True)
+def gradient_fields(vel, acc, acc_grav, acc_pm, acc_ext, f_v, f_h, f_g, f_e, f_u, u, dudt):
+    """The velocity field whose gradients the density pass takes and its rate:
+    u = f_v v,  du/dt = f_h acc + f_g (acc_grav + acc_pm) + f_e acc_ext + f_u u
+    (physical time: u = v, du/dt = the total acceleration; comoving: see the module docstring)."""
+    for i in prange(vel.shape[0]):
+        for k in range(3):
+            u[i, k] = f_v * vel[i, k]
+            dudt[i, k] = (f_h * acc[i, k] + f_g * (acc_grav[i, k] + acc_pm[i, k])
+                          + f_e * acc_ext[i, k] + f_u * u[i, k])
+
+
 @njit(cache=True)
-def state_ok(idx, ptype, acc, pos, vel, vel_full, dAdt, mass, A, A_full, h, rho_bar, P_bar):
+def state_ok(idx, ptype, acc, acc_grav, acc_pm, acc_ext, pos, vel, vel_full, dAdt, mass, A,
+             A_full, h, rho_bar, P_bar):
     """True if every particle of idx has finite state and the gas has A > 0, rho_bar > 0."""
     for t in range(idx.shape[0]):
         i = idx[t]
         s = dAdt[i] + mass[i] + A[i] + A_full[i] + h[i] + rho_bar[i] + P_bar[i]
         for k in range(3):
-            s += acc[i, k] + pos[i, k] + vel[i, k] + vel_full[i, k]
+            s += (acc[i, k] + acc_grav[i, k] + acc_pm[i, k] + acc_ext[i, k] + pos[i, k]
+                  + vel[i, k] + vel_full[i, k])
         if not np.isfinite(s):          # an inf, a NaN, or an overflow of the sum: look closer
             return False
         if ptype[i] == 0 and not (A[i] > 0.0 and rho_bar[i] > 0.0):
@@ -119,7 +198,8 @@ def kinetic_energy_momentum(mass, vel):
 class Integrator:
     def __init__(self, parts, hydro: Hydro, period, *, courant, dt_max, dt_min, t_begin,
                  individual=True, limiter=True, u_min=0.0, sources=(), rebuild_fraction=0.1,
-                 gravity=None, eta_grav=0.025):
+                 gravity=None, eta_grav=0.025, cosmology=None):
+        """dt_max, dt_min and t_begin are on the timeline (t, or ln a when comoving)."""
         self.parts = parts
         self.hydro = hydro
         self.period = np.asarray(period, dtype=np.float64)
@@ -133,7 +213,14 @@ class Integrator:
         self.rebuild_fraction = rebuild_fraction
         self.gravity = gravity              # galsph.gravity.Gravity or None
         self.eta_grav = eta_grav
-        self.t = t_begin
+        self.cosmology = cosmology          # physics.cosmology.Comoving, or None: physical time
+        self.comoving = cosmology is not None
+        self.gamma = hydro.p.gamma
+        if self.comoving:
+            self._tables = (cosmology.K, cosmology.dK, cosmology.x0, cosmology.dx)
+        else:
+            self._tables = (np.zeros((6, 2)), np.zeros((6, 2)), 0.0, 1.0)
+        self.t = t_begin                    # the timeline variable: t, or ln a when comoving
         self.timeline = None
         self.ti = 0                  # current integer time on the timeline
         self.step_count = 0
@@ -142,29 +229,54 @@ class Integrator:
         self.active_since_build = 0
         self.last = {}               # statistics of the last step, for timesteps.csv
 
+    # -- the background --------------------------------------------------------------------------
+    @property
+    def a(self) -> float:
+        """The scale factor now (1 in physical time)."""
+        return math.exp(self.t) if self.comoving else 1.0
+
+    def frame(self):
+        """(a, H, dH/dt) now, for the hydro passes; None in physical time."""
+        if not self.comoving:
+            return None
+        c = self.cosmology
+        return Frame(self.a, float(c.H(self.t)), float(c.H_dot(self.t)))
+
+    def physical_time(self, x0, x1):
+        """Physical time between the timeline values x0 and x1 (scalars or arrays)."""
+        if not self.comoving:
+            return np.asarray(x1, dtype=np.float64) - x0
+        return self.cosmology.time(x1) - self.cosmology.time(x0)
+
+    def _u_factor(self):
+        """u_c / u: the comoving specific energy A rho_bar_c^(gamma-1)/(gamma-1) of a physical u,
+        a^(3(gamma-1)) (rho_c = a^3 rho)."""
+        return self.a ** (3.0 * (self.gamma - 1.0))
+
     # -- set-up --------------------------------------------------------------------------------
     def start(self, u=None, A=None):
-        """Sort, converge H, set A (given, or from u consistently with the scheme), first forces."""
+        """Sort, converge H, set A (given, or from the physical u consistently with the scheme),
+        first forces."""
         p = self.parts
         key, values = ("A", A) if A is not None else ("u", u)
         p.extra[key] = values
         self._sort_and_build()                 # reorders extra[key] with the store
         values = p.extra.pop(key)
-        self.hydro.init_entropy(p, self.tree, **{key: values})
+        if key == "u":
+            values = values * self._u_factor()
+        u_grad, dudt = self._gradient_fields()        # (accelerations still zero)
+        self.hydro.init_entropy(p, self.tree, **{key: values}, vel=u_grad, acc=dudt,
+                                frame=self.frame())
         treemod.refit_hmax(self.tree, p.h)
         if self.hydro.p.viscosity == "cullen-dehnen":
             p.alpha[:] = self.hydro.p.alpha_min
             self.hydro.alpha_eff[:] = p.alpha
         p.v_sig[:] = 2.0 * p.c
         gas = self.gas
-        self.hydro.force(p, self.tree, gas)
         everyone = np.ones(p.n, np.bool_)
-        p.acc[~gas] = 0.0                     # collisionless: no hydro part
-        self._gravity(everyone)
-        for src in self.sources:              # accelerations and rates at t_begin (no change: dt = 0)
-            src.apply(p, everyone, np.zeros(p.n), self)
+        self._forces(everyone, gas, np.zeros(p.n), density=False)   # density: init_entropy
         if self.u_min > 0:
-            p.A[gas] = np.maximum(p.A[gas], self.hydro.entropy_floor(p, gas, self.u_min))
+            p.A[gas] = np.maximum(p.A[gas], self.hydro.entropy_floor(p, gas, self._u_min_c()))
         p.vel_full[:] = p.vel
         p.A_full[:] = p.A
         p.time_bin[:] = 0
@@ -175,28 +287,46 @@ class Integrator:
     def gas(self):
         return self.parts.ptype == 0
 
+    def _u_min_c(self):
+        return self.u_min * self._u_factor()
+
     # -- timestep choice -------------------------------------------------------------------------
     def _wanted_dt(self, sel):
-        """The criteria: 2 C H / v_sig (gas), sqrt(2 eta eps/|a|) (gravity), the source terms'
-        constraints (per particle of sel; inf where none applies, then dt_max decides)."""
+        """The criteria as physical time steps, 2 C H / v_sig (gas), sqrt(2 eta eps/|a|)
+        (gravity), the source terms' constraints (per particle of sel; inf where none applies,
+        then dt_max decides), converted to the timeline (Δ ln a = H Δt when comoving)."""
         p = self.parts
         idx = np.flatnonzero(sel) if sel.dtype == np.bool_ else sel
         dt = np.full(len(idx), np.inf)
         g = p.ptype[idx] == 0
-        dt[g] = self.hydro.courant_dt(p, self.courant, idx[g])
+        a, gam = self.a, self.gamma
+        # physical 2 C H / v_sig = 2 C (a H_c) / (a^(-3(gamma-1)/2) v_sig,c)
+        dt[g] = self.hydro.courant_dt(p, self.courant, idx[g]) * a ** (0.5 * (3.0 * gam - 1.0))
         if self.gravity is not None:
-            dt = np.minimum(dt, self.gravity.timestep(p, self.eta_grav, p.acc)[idx])
+            # physical peculiar acceleration (galaxy_physics.md §A.5): g_c / a^2 + A_hyd /
+            # a^(3 gamma - 2) + a_ext, physical softening a eps_c
+            acc = ((p.acc_grav[idx] + p.acc_pm[idx]) / a ** 2 + p.acc[idx] / a ** (3.0 * gam - 2.0)
+                   + p.acc_ext[idx])
+            dt = np.minimum(dt, self.gravity.timestep(p.ptype[idx], self.eta_grav, acc, a))
         for src in self.sources:
             c = src.timestep(p, self)
             if c is not None:
                 dt = np.minimum(dt, np.asarray(c)[sel])
+        if self.comoving:
+            dt = self.cosmology.dx_of_dt(dt, self.t)
         if self.dt_min > 0 and np.any(dt < self.dt_min):
             bad = dt < self.dt_min
             ids = p.ids[sel][bad][:5].tolist()
             raise StateError(f"timestep {float(dt[bad].min()):.3e} below [time] dt_min = "
                              f"{self.dt_min:g} for {int(bad.sum())} particle(s) (ids {ids}) "
-                             f"at t = {self.t:.6g}", p.ids[sel][bad])
+                             f"at {self.where()}", p.ids[sel][bad])
         return dt
+
+    def where(self) -> str:
+        """The current time as the user reads it: t = ..., or a = ... (z = ...)."""
+        if self.comoving:
+            return f"a = {self.a:.6g} (z = {1.0 / self.a - 1.0:.6g})"
+        return f"t = {self.t:.6g}"
 
     def _bins(self, dt, sel):
         tl = self.timeline
@@ -205,8 +335,8 @@ class Integrator:
             bad = b > ts.MAX_BIN
             ids = self.parts.ids[sel][bad][:5].tolist()
             raise StateError(f"timestep {float(dt[bad].min()):.3e} is below the timeline "
-                             f"resolution T/2^{ts.MAX_BIN} for particle(s) {ids} at t = {self.t:.6g}",
-                             self.parts.ids[sel][bad])
+                             f"resolution T/2^{ts.MAX_BIN} for particle(s) {ids} at "
+                             f"{self.where()}", self.parts.ids[sel][bad])
         return b
 
     def _begin_segment(self, t_end):
@@ -291,7 +421,6 @@ class Integrator:
     def _wake(self, active):
         """Cut the steps of inactive particles > LIMITER_DELTA bins above an active neighbour."""
         p = self.parts
-        tl = self.timeline
         wake = np.zeros(p.n, np.bool_)
         # only active particles with an inactive neighbour too far above them need the walk
         # (the force pass found each one's smallest inactive-neighbour bin)
@@ -308,22 +437,23 @@ class Integrator:
                              self.period, self.gas, mb)
         old_bin = p.time_bin[wake].astype(np.int64)
         b = ts.align_to(np.maximum(mb[wake] - ts.LIMITER_DELTA, old_bin + 1), self.ti)
-        # replace the opening kick a dt_old/2 by the kick from t_0 to now
-        corr = (self.t - tl.time(p.ti_begin[wake])) - 0.5 * tl.dt(old_bin)
-        p.vel_full[wake] += p.acc[wake] * corr[:, None]
-        p.A_full[wake] = np.maximum(p.A_full[wake] + p.dAdt[wake] * corr, 0.5 * p.A_full[wake])
-        p.vel[wake] = p.vel_full[wake]
-        p.A[wake] = p.A_full[wake]
+        # their new opening kick starts from the predicted v and A of now (drift_predict), i.e.
+        # the kick to the middle of the old step is replaced by the kick from t_0 to now
         p.time_bin[wake] = b
         p.ti_begin[wake] = self.ti
         return wake
 
     # -- kicks and drift -------------------------------------------------------------------------
+    def _kick(self, sel, A_min, close):
+        p = self.parts
+        tl = self.timeline
+        kick(sel, p.time_bin, p.ti_begin, tl.t_begin, tl.T, float(ts.TICKS), self.comoving,
+             *self._tables, p.vel, p.vel_full, p.acc, p.acc_grav, p.acc_pm, p.acc_ext, p.A,
+             p.A_full, p.dAdt, A_min, close)
+
     def _open_kick(self, sel):
         """Opening half kick of the particles sel (index array)."""
-        p = self.parts
-        kick(sel, p.time_bin, self.timeline.T, p.vel, p.vel_full, p.acc, p.A, p.A_full, p.dAdt,
-             np.zeros(0), False)
+        self._kick(sel, np.zeros(0), False)
 
     def _close_kick(self, sel):
         """Closing half kick of the particles sel (index array), the entropy floor on the gas."""
@@ -332,23 +462,43 @@ class Integrator:
         if self.u_min > 0:
             A_min = np.zeros(len(sel))
             g = p.ptype[sel] == 0
-            A_min[g] = self.hydro.entropy_floor(p, sel[g], self.u_min)
-        kick(sel, p.time_bin, self.timeline.T, p.vel, p.vel_full, p.acc, p.A, p.A_full, p.dAdt,
-             A_min, True)
+            A_min[g] = self.hydro.entropy_floor(p, sel[g], self._u_min_c())
+        self._kick(sel, A_min, True)
 
     def _drift(self, t_next, inactive):
         """Move every particle to t_next; predict v, A (all) and H, rho, ... (inactive gas)."""
         p = self.parts
         tl = self.timeline
-        ddt = t_next - self.t
-        drift_predict(p.pos, p.vel, p.vel_full, p.acc, p.A, p.A_full, p.dAdt, p.h, p.div_v,
-                      self.gas, p.ti_begin, p.time_bin, t_next, tl.t_begin, tl.T, float(ts.TICKS),
-                      ddt, float(self.hydro.p.dim))
+        ddt = float(self.physical_time(self.t, t_next))
+        drift = ddt
+        if self.comoving:                   # x += p ∫dt/a^2
+            c = self.cosmology
+            drift = float(c.integral(c.powers[DRIFT], self.t, t_next))
+        drift_predict(p.pos, p.vel, p.vel_full, p.acc, p.acc_grav, p.acc_pm, p.acc_ext, p.A,
+                      p.A_full, p.dAdt, p.h, p.div_v, self.gas, p.ti_begin, p.time_bin, t_next,
+                      tl.t_begin, tl.T, float(ts.TICKS), drift, ddt, float(self.hydro.p.dim),
+                      self.comoving, *self._tables)
         self.hydro.predict(p, inactive, ddt)
+
+    def _gradient_fields(self):
+        """(u, du/dt) for the density pass's gradients: in physical time v and the total
+        acceleration; comoving u = dx/dt = p / a^2 and its rate (module docstring)."""
+        p = self.parts
+        if getattr(self, "_grad_buf", None) is None or self._grad_buf[0].shape[0] != p.n:
+            self._grad_buf = (np.empty((p.n, 3)), np.empty((p.n, 3)))
+        u, dudt = self._grad_buf
+        if self.comoving:
+            a, H = self.a, float(self.cosmology.H(self.t))
+            f = (a ** -2, a ** (-2.0 - 3.0 * (self.gamma - 1.0)), a ** -3, 1.0 / a, -2.0 * H)
+        else:
+            f = (1.0, 1.0, 1.0, 1.0, 0.0)
+        gradient_fields(p.vel, p.acc, p.acc_grav, p.acc_pm, p.acc_ext, *f, u, dudt)
+        return u, dudt
 
     # -- one step ------------------------------------------------------------------------------
     def step(self, t_stop):
-        """Advance to the next sync time (at most t_stop, an output time); returns its dt."""
+        """Advance to the next sync time (at most t_stop, an output time); returns its step on
+        the timeline."""
         p = self.parts
         if self.timeline is None or self.timeline.t_end != t_stop:
             if self.timeline is not None and self.ti != ts.TICKS:
@@ -370,15 +520,11 @@ class Integrator:
         gas = self.gas
         active_gas = active & gas
         bins_active = np.bincount(p.time_bin[active], minlength=1)
-        step_dt = tl.dt(p.time_bin)
-        self.hydro.density(p, self.tree, active_gas, dt=step_dt)
-        treemod.refit_hmax(self.tree, p.h)
-        self.hydro.force(p, self.tree, active_gas)
-        ia = np.flatnonzero(active)             # index arrays: cheap when few are active
-        p.acc[ia[p.ptype[ia] != 0]] = 0.0       # collisionless: no hydro part
-        self._gravity(active)
-        for src in self.sources:
-            src.apply(p, active, step_dt, self)
+        step_dt = tl.dt(p.time_bin)                 # each particle's step, physical
+        if self.comoving:                           # (read for the active ones only)
+            ia = np.flatnonzero(active)
+            step_dt[ia] = self.physical_time(t_next - step_dt[ia], np.full(len(ia), t_next))
+        ia = self._forces(active, active_gas, step_dt)
         self._close_kick(ia)
         n_woken = 0
         kicked = ia
@@ -395,15 +541,33 @@ class Integrator:
         self.check_state(kicked)
         return dt
 
+    def _forces(self, active, active_gas, step_dt, density=True):
+        """Density and force passes of the active gas, gravity and the source terms of the
+        active particles (hydro, gravity, PM and external accelerations in their own arrays);
+        returns the active particles as an index array."""
+        p = self.parts
+        frame = self.frame()
+        if density:
+            u, dudt = self._gradient_fields()
+            self.hydro.density(p, self.tree, active_gas, dt=step_dt, vel=u, acc=dudt,
+                               frame=frame)
+            treemod.refit_hmax(self.tree, p.h)
+        self.hydro.force(p, self.tree, active_gas, frame=frame)
+        ia = np.flatnonzero(active)             # index arrays: cheap when few are active
+        p.acc[ia[p.ptype[ia] != 0]] = 0.0       # collisionless: no hydro part
+        self._gravity(active)
+        p.acc_ext[ia] = 0.0
+        for src in self.sources:
+            src.apply(p, active, step_dt, self)
+        return ia
+
     def _gravity(self, active):
-        """Add self-gravity to the accelerations of the active particles (hydro already set,
-        zero for collisionless ones)."""
+        """Self-gravity of the active particles: short range (tree) and long range (PM)."""
         if self.gravity is None:
             return
         p = self.parts
-        self.gravity.accelerations(p, self.tree, active, p.acc_grav, p.pot)
-        ia = np.flatnonzero(active)
-        p.acc[ia] += p.acc_grav[ia]
+        self.gravity.accelerations(p, self.tree, active, p.acc_grav, p.pot, acc_long=p.acc_pm,
+                                   scale_factor=self.a)
 
     def _update_tree(self, n_active, n):
         self.active_since_build += n_active
@@ -475,17 +639,17 @@ class Integrator:
         default: all); the others were only predicted from checked values."""
         p = self.parts
         sel = np.arange(p.n) if sel is None else sel
-        if state_ok(sel, p.ptype, p.acc, p.pos, p.vel, p.vel_full, p.dAdt, p.mass, p.A, p.A_full,
-                    p.h, p.rho_bar, p.P_bar):
+        if state_ok(sel, p.ptype, p.acc, p.acc_grav, p.acc_pm, p.acc_ext, p.pos, p.vel,
+                    p.vel_full, p.dAdt, p.mass, p.A, p.A_full, p.h, p.rho_bar, p.P_bar):
             return
         ids = p.ids[sel]
-        for name in ("acc", "dAdt", "pos", "vel", "vel_full", "mass", "A", "A_full", "h",
+        for name in ("acc", "acc_grav", "acc_pm", "acc_ext", "dAdt", "pos", "vel", "vel_full", "mass", "A", "A_full", "h",
                      "rho_bar", "P_bar"):          # causes (rates) before their effects
             arr = getattr(p, name)[sel]
             if not np.all(np.isfinite(arr)):
                 bad = ~np.isfinite(arr) if arr.ndim == 1 else ~np.all(np.isfinite(arr), axis=1)
                 raise StateError(f"non-finite {name} for {int(bad.sum())} particle(s) "
-                                 f"(ids {ids[bad][:5].tolist()}) at t = {self.t:.6g}", ids[bad])
+                                 f"(ids {ids[bad][:5].tolist()}) at {self.where()}", ids[bad])
         gas = p.ptype[sel] == 0
         for name in ("A", "rho_bar"):
             arr = getattr(p, name)[sel][gas]
@@ -493,16 +657,20 @@ class Integrator:
                 bad = arr <= 0
                 raise StateError(f"non-positive {name} = {float(arr.min()):.3e} for "
                                  f"{int(bad.sum())} particle(s) (ids "
-                                 f"{ids[gas][bad][:5].tolist()}) at t = {self.t:.6g}",
+                                 f"{ids[gas][bad][:5].tolist()}) at {self.where()}",
                                  ids[gas][bad])
 
     def energies(self):
         """Kinetic, thermal and gravitational potential energy and momentum at the current time
-        (predicted where inactive; the potential from a full tree walk)."""
+        (predicted where inactive; the potential from a full tree walk).  Comoving: of the
+        peculiar motion, physical, v_pec = p / a, u = u_c / a^(3(gamma-1)), phi = phi_c / a."""
         p = self.parts
+        a = self.a
         ekin, mom = kinetic_energy_momentum(p.mass, p.vel)
-        eth = self.hydro.thermal_energy(p)
-        epot = 0.0 if self.gravity is None else self.gravity.potential_energy(p, self.tree)
+        ekin, mom = ekin / a ** 2, mom / a
+        eth = self.hydro.thermal_energy(p) / self._u_factor()
+        epot = 0.0 if self.gravity is None else \
+            self.gravity.potential_energy(p, self.tree, self.a) / a
         epot += sum(src.potential_energy(p) for src in self.sources
                     if hasattr(src, "potential_energy"))
         return ekin, eth, epot, mom

@@ -33,8 +33,11 @@ FIELDS = {
     "dAdt": ((), np.float64),
     "dhdt": ((), np.float64),
     "v_sig": ((), np.float64),
-    "acc": ((3,), np.float64),      # hydro (+ gravity) acceleration of the last force pass
-    "acc_grav": ((3,), np.float64),  # gravitational part of acc (old acceleration for opening)
+    # accelerations of the last force pass, each kicked with its own factor (integrator.py)
+    "acc": ((3,), np.float64),      # hydro
+    "acc_grav": ((3,), np.float64),  # self-gravity, tree (short range in periodic boxes)
+    "acc_pm": ((3,), np.float64),   # self-gravity, long range (TreePM mesh)
+    "acc_ext": ((3,), np.float64),  # external (physics modules: potentials, driving), physical
     "pot": ((), np.float64),        # gravitational potential of the last force pass
     # individual timesteps (integrator.py / timestep.py): `vel` and `A` are the values at the
     # current time (predicted for inactive particles); the kicked ones drift the particle
@@ -66,6 +69,8 @@ class Particles:
     v_sig: np.ndarray
     acc: np.ndarray
     acc_grav: np.ndarray
+    acc_pm: np.ndarray
+    acc_ext: np.ndarray
     pot: np.ndarray
     vel_full: np.ndarray
     A_full: np.ndarray

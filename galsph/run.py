@@ -2,6 +2,7 @@
 energy.csv, timesteps.csv, log, progress."""
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import signal
@@ -22,6 +23,7 @@ from .config import ConfigError
 from .io import checkpoint as ckpt
 from .hydro import DEFAULT_NGB, Hydro, HydroError, HydroParams, periodic_h_limit
 from .integrator import Integrator, StateError
+from .particles import FIELDS
 from .io.snapshot import flatten_params, read_header, write_snapshot
 
 
@@ -40,11 +42,25 @@ class Setup:
     thermal: dict = None     # {"u": array} or {"A": array}
     sources: dict = None     # physics section name -> source term (galsph.physics.MODULES)
     u_min: float = 0.0       # the energy floor: [hydro] min_u or min_temperature, the larger
+    cosmology: object = None  # physics.cosmology.Comoving, or None (physical time)
+    span: tuple = (0.0, 1.0)  # the timeline [begin, end]: t, or ln a when comoving
+    outputs: list = None     # snapshot points on the timeline, after the begin, the end included
 
 
 def _problems():
     from galsph.ics import PROBLEMS     # registry read by the run layer only (DESIGN §1)
     return PROBLEMS
+
+
+def module_sections() -> dict:
+    """The physics modules' config sections {name: schema}."""
+    from galsph.physics import SECTIONS     # registry read by the run layer only (DESIGN §1)
+    return SECTIONS
+
+
+def load_config(path, overrides: dict | None = None):
+    """A config file validated with the modules' sections (no cross-section checks)."""
+    return cfgmod.load(path, overrides, module_sections())
 
 
 def configure(rundir: Path, overrides: dict | None = None, raw: dict | None = None) -> Setup:
@@ -55,7 +71,7 @@ def configure(rundir: Path, overrides: dict | None = None, raw: dict | None = No
     cfile = rundir / "config.toml"
     if raw is None:
         raw = cfgmod.read_toml(cfile)
-    cfg = cfgmod.from_dict(raw, str(cfile), overrides)
+    cfg = cfgmod.from_dict(raw, str(cfile), overrides, module_sections())
     sim, hyd = cfg.simulation, cfg.hydro
     dim = sim["dimensions"]
     box = np.zeros(3)
@@ -87,20 +103,83 @@ def configure(rundir: Path, overrides: dict | None = None, raw: dict | None = No
                           f"mean_molecular_weight = {hyd['mean_molecular_weight']:g} it gives "
                           "an infinite energy floor; must be smaller")
     s = Setup(cfg, dict(cfg.ics), hp, period, box, u_min=max(hyd["min_u"], u_floor))
-    s.sources = make_sources(cfg, dim, box)
+    from galsph.physics import cosmology
+    try:
+        s.cosmology = cosmology.from_config(cfg.section("cosmology"),
+                                            {"gamma": hyd["gamma"], "dim": dim})
+    except ValueError as exc:
+        raise ConfigError(f"{cfile}: [cosmology] {exc}") from None
+    s.span, s.outputs = timeline(cfg, raw, s.cosmology)
+    s.sources = make_sources(cfg, dim, box, s)
     return s
 
 
-def make_sources(cfg, dim, box) -> dict:
+def timeline(cfg, raw, cosmo) -> tuple[tuple, list]:
+    """The run's timeline span ([simulation] t_begin, t_end, or ln a of [cosmology]) and its
+    snapshot points (the listed times, redshifts or scale factors, every interval, the end)."""
+    sim, out, f = cfg.simulation, cfg.output, cfg.file
+    if cosmo is not None:
+        given = [k for k in ("t_begin", "t_end") if sim[k] != 0]
+        if given:
+            raise ConfigError(f"{f}: [simulation] {given[0]} = {sim[given[0]]:g}: not used by a "
+                              "comoving run; give [cosmology] a_begin/z_begin and a_end/z_end")
+        if out["times"]:
+            raise ConfigError(f"{f}: [output] times = {cfgmod.toml_repr(out['times'])}: a "
+                              "comoving run takes redshifts or scale_factors")
+        a0, a1 = cosmo.a_begin, cosmo.a_end
+        points = []
+        for key, to_a in (("redshifts", lambda z: 1.0 / (1.0 + z)), ("scale_factors", float)):
+            for v in out[key]:
+                a = to_a(v) if v > -1 else -1.0
+                if not a0 < a <= a1 * (1 + 1e-12):
+                    raise ConfigError(f"{f}: [output] {key} contains {v:g}: must be in the run "
+                                      f"(a in ({a0:.6g}, {a1:.6g}], z in [{1 / a1 - 1:.6g}, "
+                                      f"{1 / a0 - 1:.6g}))")
+                points.append(min(math.log(a), math.log(a1)))
+        span = (math.log(a0), math.log(a1))
+    else:
+        for key in ("redshifts", "scale_factors"):
+            if out[key]:
+                raise ConfigError(f"{f}: [output] {key} = {cfgmod.toml_repr(out[key])}: needs "
+                                  "[cosmology] on = true (use times)")
+        if sim["t_end"] <= sim["t_begin"]:
+            what = "is required" if "t_end" not in raw.get("simulation", {}) else \
+                f"= {sim['t_end']:g}"
+            raise ConfigError(f"{f}: [simulation] t_end {what}: must be > t_begin = "
+                              f"{sim['t_begin']:g} (or [cosmology] on = true with a_end)")
+        for t in out["times"]:
+            if not sim["t_begin"] <= t <= sim["t_end"]:
+                raise ConfigError(f"{f}: [output] times contains {t:g}: must be in "
+                                  f"[t_begin, t_end] = [{sim['t_begin']:g}, {sim['t_end']:g}]")
+        points = list(out["times"])
+        span = (sim["t_begin"], sim["t_end"])
+    t0, t1 = span
+    length = t1 - t0
+    if out["interval"] > 0 and length / out["interval"] > cfgmod.MAX_OUTPUTS:
+        what = "ln a" if cosmo is not None else "[t_begin, t_end]"
+        raise ConfigError(f"{f}: [output] interval = {out['interval']:g}: gives "
+                          f"{length / out['interval']:.3g} snapshots in {what}; must be >= "
+                          f"{length / cfgmod.MAX_OUTPUTS:.3g} (at most {cfgmod.MAX_OUTPUTS})")
+    times = set(points)
+    if out["interval"] > 0:
+        k = 1
+        while t0 + k * out["interval"] < t1 - 1e-12 * max(abs(t1), length):
+            times.add(t0 + k * out["interval"])
+            k += 1
+    times.add(t1)
+    return span, sorted(t for t in times if t > t0)
+
+
+def make_sources(cfg, dim, box, s) -> dict:
     """The configured physics modules: {section name: source term}.  A factory rejects values
     that only fail together (ValueError "key = value: must be ..."), reported as [section]."""
     from galsph.physics import MODULES      # registry read by the run layer only (DESIGN §1)
-    ctx = {"dim": dim, "box": box, "G_physical": units.G_CODE,
-           "t_begin": cfg.simulation["t_begin"], "t_end": cfg.simulation["t_end"]}
+    ctx = {"dim": dim, "box": box, "G_physical": units.G_CODE, "periodic": bool(s.period.any()),
+           "comoving": s.cosmology is not None, "t_begin": s.span[0], "t_end": s.span[1]}
     out = {}
     for name, factory in MODULES.items():
         try:
-            src = factory(getattr(cfg, name), ctx)
+            src = factory(cfg.section(name), ctx)
         except ValueError as exc:
             raise ConfigError(f"{cfg.file}: [{name}] {exc}") from None
         if src is not None:
@@ -134,7 +213,12 @@ def build_ics(s: Setup, rundir: Path) -> None:
     ctx = {"dim": dim, "box": s.box, "gamma": s.hydro_params.gamma, "n_ngb": s.hydro_params.n_ngb,
            "seed": sim["seed"], "rundir": Path(rundir), "periodic": sim["periodic"],
            "period": s.period, "scheme": s.hydro_params.scheme,
-           "potential": s.sources.get("potential")}
+           "potential": s.sources.get("potential"), "comoving": s.cosmology is not None}
+    if s.cosmology is not None:
+        c = cfg.section("cosmology")
+        ctx |= {"a_begin": s.cosmology.a_begin, "Omega0": c["Omega0"],
+                "OmegaLambda": c["OmegaLambda"], "OmegaBaryon": c["OmegaBaryon"],
+                "HubbleParam": c["HubbleParam"], "H0": s.cosmology.H0, "G": units.G_CODE}
     try:
         with np.errstate(all="ignore"):                 # check_particles names what went wrong
             parts = make(s.ics, ctx)
@@ -172,6 +256,8 @@ def build_ics(s: Setup, rundir: Path) -> None:
                           f"too small for [hydro] n_ngb = {s.hydro_params.n_ngb:g} at this "
                           f"resolution (support radius {float(np.max(parts.h)):.3g} must stay "
                           f"below half the shortest periodic side)")
+    if s.cosmology is not None:          # ICs give peculiar velocities: p = a v_pec
+        parts.vel *= s.cosmology.a_begin
     s.parts, s.thermal = parts, thermal
 
 
@@ -187,10 +273,11 @@ def prepare(rundir: Path, overrides: dict | None = None, from_snapshot=None) -> 
 
 
 def snapshot_start(cfile: Path, snap: Path) -> dict:
-    """The raw config of a run restarted from a snapshot: [ics] from the file, t_begin = its
-    Time, output times before it dropped (as GADGET does for a restart from a snapshot)."""
+    """The raw config of a run restarted from a snapshot: [ics] from the file, the start at its
+    Time (t_begin, or the scale factor a_begin of a comoving run), output points before it
+    dropped (as GADGET does for a restart from a snapshot)."""
     raw = cfgmod.read_toml(cfile)
-    if not all(isinstance(raw.get(k, {}), dict) for k in ("simulation", "output")):
+    if not all(isinstance(raw.get(k, {}), dict) for k in ("simulation", "output", "cosmology")):
         return raw                      # from_dict names the section that is not a table
     if not snap.is_file():
         raise ConfigError(f"{snap}: no such snapshot file")
@@ -198,31 +285,71 @@ def snapshot_start(cfile: Path, snap: Path) -> dict:
         t = float(read_header(snap).get("Time", 0.0))
     except (OSError, ValueError) as exc:
         raise ConfigError(f"{snap}: not a readable snapshot ({exc})") from None
-    sim = dict(raw.get("simulation", {}))
-    if isinstance(sim.get("t_end"), (int, float)) and t >= sim["t_end"]:
-        raise ConfigError(f"{cfile}: [simulation] t_end = {sim['t_end']:g}: must be > the "
-                          f"snapshot's Time = {t:g} ({snap})")
-    sim["t_begin"] = t
-    raw["simulation"] = sim
     out = dict(raw.get("output", {}))
-    if isinstance(out.get("times"), list):
-        out["times"] = [x for x in out["times"] if not isinstance(x, (int, float)) or x > t]
-        raw["output"] = out
+    cosmo = dict(raw.get("cosmology", {}))
+    number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)
+    if cosmo.get("on") is True:
+        cosmo.pop("z_begin", None)
+        cosmo["a_begin"] = t
+        raw["cosmology"] = cosmo
+        for key, later in (("redshifts", lambda z: 1.0 / (1.0 + z) > t if z > -1 else True),
+                           ("scale_factors", lambda a: a > t)):
+            if isinstance(out.get(key), list):
+                out[key] = [x for x in out[key] if not number(x) or later(x)]
+    else:
+        sim = dict(raw.get("simulation", {}))
+        if number(sim.get("t_end")) and t >= sim["t_end"]:
+            raise ConfigError(f"{cfile}: [simulation] t_end = {sim['t_end']:g}: must be > the "
+                              f"snapshot's Time = {t:g} ({snap})")
+        sim["t_begin"] = t
+        raw["simulation"] = sim
+        if isinstance(out.get("times"), list):
+            out["times"] = [x for x in out["times"] if not number(x) or x > t]
+    raw["output"] = out
     raw["ics"] = {"problem": "file", "path": str(snap.resolve())}
     return raw
 
 
-def output_times(cfg) -> list[float]:
-    sim, out = cfg.simulation, cfg.output
-    t0, t1 = sim["t_begin"], sim["t_end"]
-    times = set(out["times"])
-    if out["interval"] > 0:
-        k = 1
-        while t0 + k * out["interval"] < t1 * (1 - 1e-12):
-            times.add(t0 + k * out["interval"])
-            k += 1
-    times.add(t1)
-    return sorted(t for t in times if t > t0)
+def _duration(seconds: float) -> str:
+    """12 s, 3.5 min, 2.1 h."""
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    return f"{seconds / 60:.1f} min" if seconds < 7200 else f"{seconds / 3600:.1f} h"
+
+
+def grav_const(s: Setup) -> float:
+    return s.config.gravity["G"] or units.G_CODE
+
+
+def write_run_snapshot(path, s: Setup, integ: Integrator, extra_header=None) -> None:
+    """A snapshot of the integrator's state with the run's header (comoving conventions when
+    comoving) and its resolved parameters."""
+    cfg = s.config
+    params = flatten_params(cfg.as_dict() | {"ics": cfgmod.plain(s.ics)})
+    comoving = s.cosmology is not None
+    cosmo = None
+    if comoving:
+        c = cfg.section("cosmology")
+        cosmo = {k: c[k] for k in ("Omega0", "OmegaLambda", "OmegaBaryon", "HubbleParam")}
+        cosmo["Omega_Radiation"] = s.cosmology.Omega_radiation
+    write_snapshot(path, integ.parts, time=integ.a if comoving else integ.t, box_size=s.box,
+                   dimensions=s.hydro_params.dim, gamma=s.hydro_params.gamma,
+                   scheme=s.hydro_params.scheme, kernel=s.hydro_params.kernel, params=params,
+                   periodic=cfg.simulation["periodic"], grav_const=grav_const(s),
+                   comoving=comoving, cosmology=cosmo, extra_header=extra_header)
+
+
+def make_integrator(s: Setup, gravity=None) -> Integrator:
+    """The integrator of a validated set-up (`galsph run`, `galsph ics`, bench/): its scheme,
+    timestep settings, gravity (built by the caller: it needs the run's PM mesh), source terms
+    and cosmology."""
+    tm = s.config.time
+    t0, t1 = s.span
+    return Integrator(s.parts, Hydro(s.hydro_params, s.period), s.period, courant=tm["courant"],
+                      dt_max=tm["dt_max"] or (t1 - t0), dt_min=tm["dt_min"], t_begin=t0,
+                      individual=tm["individual"], limiter=tm["limiter"], u_min=s.u_min,
+                      gravity=gravity, eta_grav=tm["eta_grav"], sources=list(s.sources.values()),
+                      cosmology=s.cosmology)
 
 
 @dataclass
@@ -296,13 +423,18 @@ class Run:
         new = cfgmod.plain(self.setup.config.as_dict())
         old.pop(cfgmod.ICS_SECTION, None)        # the ICs are not used again
         new.pop(cfgmod.ICS_SECTION, None)
-        changes = cfgmod.physics_changes(old, new)
+        changes = cfgmod.physics_changes(old, new, module_sections())
+        missing = [k for k in FIELDS if f"particles/{k}" not in arrays]
+        if missing:
+            raise ConfigError(f"{path}: no particle field {missing[0]} (written by galsph "
+                              f"{meta.get('code_version')}, which kept other accelerations); "
+                              "continue it with that version, or start the run again")
         if changes:
             sec, key, a, b = changes[0]
             raise ConfigError(f"{self.rundir / 'config.toml'}: [{sec}] {key} = "
                               f"{cfgmod.toml_repr(b)}: a restart cannot change it (checkpoint "
                               f"{path.name} has {cfgmod.toml_repr(a)}); only [output], [restart] "
-                              "and [simulation] t_end may change")
+                              "and the end ([simulation] t_end, [cosmology] a_end/z_end) may change")
         self.ckpt_loaded = (path, arrays, meta)
         self.setup.ics = meta["ics"]
 
@@ -318,10 +450,11 @@ class Run:
                 shutil.rmtree(self.outdir)
             self.outdir.mkdir(parents=True, exist_ok=True)
             self.log = open(self.outdir / "galsph.log", "w", buffering=1)
+            clock, step = ("a", "dlna") if self.setup.cosmology is not None else ("time", "dt")
             self.energy = open(self.outdir / "energy.csv", "w", buffering=1)
-            self.energy.write("time,kinetic,thermal,potential,total,px,py,pz\n")
+            self.energy.write(f"{clock},kinetic,thermal,potential,total,px,py,pz\n")
             self.timesteps = open(self.outdir / "timesteps.csv", "w", buffering=1)
-            self.timesteps.write("step,time,dt,active,woken,wall,active_per_bin\n")
+            self.timesteps.write(f"step,{clock},{step},active,woken,wall,active_per_bin\n")
         cfgmod.write_used(self.setup.config, self.setup.ics, self.outdir / "used_parameters.toml",
                           self.resolved())
         for msg in self.notes:
@@ -344,9 +477,8 @@ class Run:
     def resolved(self) -> dict:
         """Values that the config leaves to the code (0 = default), as actually used."""
         s = self.setup
-        sim = s.config.simulation
         hmax = min(s.hydro_params.h_max, periodic_h_limit(s.period))
-        dt_max = s.config.time["dt_max"] or (sim["t_end"] - sim["t_begin"])
+        dt_max = s.config.time["dt_max"] or (s.span[1] - s.span[0])
         out = {"hydro": {"n_ngb": s.hydro_params.n_ngb}, "time": {"dt_max": dt_max}}
         if np.isfinite(hmax):
             out["hydro"]["h_max"] = hmax
@@ -370,8 +502,7 @@ class Run:
         return periodic_mesh(self.setup.parts.n)
 
     def grav_const(self) -> float:
-        g = self.setup.config.gravity
-        return g["G"] or units.G_CODE
+        return grav_const(self.setup)
 
     def gravity(self):
         g = self.setup.config.gravity
@@ -380,7 +511,8 @@ class Run:
         from .gravity import Gravity
         L = float(self.setup.period[0])
         return Gravity(self.grav_const(), g["opening"], g["theta"], g["err_tol_force"],
-                       dict(g["softening"]), box_size=L, pm_mesh=self.pm_mesh)
+                       dict(g["softening"]), box_size=L, pm_mesh=self.pm_mesh,
+                       max_physical=dict(g["max_physical_softening"]))
 
     def say(self, msg):
         self.log.write(f"[{wallclock.strftime('%H:%M:%S')}] {msg}\n")
@@ -392,13 +524,8 @@ class Run:
             name = f"{cfg.output['basename']}_{self.snap_index:03d}.hdf5"
             self.snap_index += 1
         path = self.outdir / name
-        params = flatten_params(cfg.as_dict() | {"ics": cfgmod.plain(s.ics)})
-        write_snapshot(path, self.integ.parts, time=self.integ.t, box_size=s.box,
-                       dimensions=s.hydro_params.dim, gamma=s.hydro_params.gamma,
-                       scheme=s.hydro_params.scheme, kernel=s.hydro_params.kernel,
-                       params=params, periodic=cfg.simulation["periodic"],
-                       grav_const=self.grav_const(), extra_header=extra_header)
-        self.say(f"snapshot {path.name} at t = {self.integ.t:.6g}")
+        write_run_snapshot(path, s, self.integ, extra_header)
+        self.say(f"snapshot {path.name} at {self.integ.where()}")
         return path
 
     def checkpoint(self):
@@ -421,19 +548,23 @@ class Run:
         self.ckpt_index += 1
         self.last_ckpt_wall = wallclock.time()
         self.max_write_wall = max(self.max_write_wall, self.last_ckpt_wall - wall)
-        self.say(f"checkpoint {self.ckpt_path.name} at t = {self.integ.t:.6g}, step "
+        self.say(f"checkpoint {self.ckpt_path.name} at {self.integ.where()}, step "
                  f"{self.integ.step_count}")
+
+    def _clock(self) -> float:
+        """The first column of the csv files: t, or a when comoving."""
+        return self.integ.a if self.setup.cosmology is not None else self.integ.t
 
     def energy_row(self):
         ekin, eth, epot, mom = self.integ.energies()
-        self.energy.write(f"{self.integ.t:.12e},{ekin:.12e},{eth:.12e},{epot:.12e},"
+        self.energy.write(f"{self._clock():.12e},{ekin:.12e},{eth:.12e},{epot:.12e},"
                           f"{ekin + eth + epot:.12e},{mom[0]:.12e},{mom[1]:.12e},{mom[2]:.12e}\n")
 
     def timestep_row(self, dt, wall):
         """step, time, dt, active and woken-up particles, wall seconds, 'bin:count ...' of the active."""
         last = self.integ.last
         bins = " ".join(f"{b}:{n}" for b, n in enumerate(last["bins"]) if n)
-        self.timesteps.write(f"{self.integ.step_count},{self.integ.t:.12e},{dt:.6e},"
+        self.timesteps.write(f"{self.integ.step_count},{self._clock():.12e},{dt:.6e},"
                              f"{last['n_active']},{last['woken']},{wall:.4e},{bins}\n")
 
     # -- stopping --------------------------------------------------------------------------------
@@ -469,7 +600,7 @@ class Run:
         times, the step segment in progress is finished first; output times inside it cannot
         be synchronised to and are skipped (with a warning)."""
         t = self.integ.t
-        points = {x: True for x in output_times(self.setup.config) if x > t}
+        points = {x: True for x in self.setup.outputs if x > t}
         tl = self.integ.timeline
         if tl is not None and self.integ.ti != ts.TICKS and tl.t_end not in points:
             inside = [x for x in points if x < tl.t_end]
@@ -486,21 +617,13 @@ class Run:
     # -- the loop ------------------------------------------------------------------------------
     def execute(self) -> Outcome:
         s = self.setup
-        cfg = s.config
         if self.restart:
             self._sync_points_check()
         self._open_outputs()
         wall0 = wallclock.time()
         self.last_ckpt_wall = wall0
         self.max_write_wall = 0.0
-        hydro = Hydro(s.hydro_params, s.period)
-        tm = cfg.time
-        t0, t1 = cfg.simulation["t_begin"], cfg.simulation["t_end"]
-        self.integ = Integrator(s.parts, hydro, s.period, courant=tm["courant"],
-                                dt_max=tm["dt_max"] or (t1 - t0), dt_min=tm["dt_min"],
-                                t_begin=t0, individual=tm["individual"], limiter=tm["limiter"],
-                                u_min=s.u_min, gravity=self.gravity(), eta_grav=tm["eta_grav"],
-                                sources=list(s.sources.values()))
+        self.integ = make_integrator(s, self.gravity())
         written = []
         handlers = {}
         if threading.current_thread() is threading.main_thread():
@@ -533,7 +656,7 @@ class Run:
         wall = wallclock.time() - wall0
         rate = (self.integ.updates - self.updates0) / wall if wall > 0 else 0.0
         if stopped:
-            self.say(f"stopped ({stopped}) at t = {self.integ.t:.6g}, step "
+            self.say(f"stopped ({stopped}) at {self.integ.where()}, step "
                      f"{self.integ.step_count}; continue with --restart")
         else:
             self.say(f"done: {self.integ.step_count} steps in {wall:.1f} s "
@@ -545,8 +668,12 @@ class Run:
         """Fail on an impossible t_end before anything is opened (restart only)."""
         seg = self.ckpt_loaded[2]["integrator"]["segment"]
         ti = self.ckpt_loaded[2]["integrator"]["ti"]
-        t_end = self.setup.config.simulation["t_end"]
+        t_end = self.setup.span[1]
         if seg is not None and ti != ts.TICKS and seg[1] > t_end:
+            if self.setup.cosmology is not None:
+                raise ConfigError(f"{self.rundir / 'config.toml'}: [cosmology] a_end = "
+                                  f"{math.exp(t_end):.6g}: must be >= {math.exp(seg[1]):.6g} "
+                                  "(the end of the step segment in progress at the checkpoint)")
             raise ConfigError(f"{self.rundir / 'config.toml'}: [simulation] t_end = {t_end:g}: "
                               f"must be >= {seg[1]:g} (the end of the step segment in progress "
                               "at the checkpoint)")
@@ -558,12 +685,12 @@ class Run:
         self.ckpt_index = meta["checkpoint_index"] + 1
         self.ckpt_loaded = None                      # free the arrays
         self.say(f"galsph {__version__}: restarted from {path.name} (written by "
-                 f"{meta['code_version']} at {meta['written']}), t = {self.integ.t:.6g}, "
+                 f"{meta['code_version']} at {meta['written']}), {self.integ.where()}, "
                  f"step {self.integ.step_count}")
 
     def _loop(self, written, wall0):
         cfg = self.setup.config
-        t0, t1 = cfg.simulation["t_begin"], cfg.simulation["t_end"]
+        t0, t1 = self.setup.span
         steps_here = 0
         max_step_wall = 0.0
         for t_sync, is_output in self._sync_points():
@@ -576,7 +703,7 @@ class Run:
                 self.timestep_row(dt, wall)
                 if self.integ.step_count % cfg.output["energy_every"] == 0:
                     self.energy_row()
-                self.progress(t0, t1, dt, wall)
+                self.progress(t0, t1, dt, wall, wall0)
                 if self.integ.t == t_sync and is_output:
                     written.append(self.snapshot())
                 reason = self._stop_reason(steps_here, wall0, max_step_wall)
@@ -588,16 +715,26 @@ class Run:
         self.checkpoint()                           # at the end: the run can be extended
         return None
 
-    def progress(self, t0, t1, dt, wall_step):
+    def progress(self, t0, t1, dt, wall_step, wall0):
+        """The progress line: fraction of the timeline, t (or z), step, rate, wall time left
+        (from the rate of this process so far over the timeline)."""
         if self.quiet:
             return
-        frac = (self.integ.t - t0) / (t1 - t0)
+        t = self.integ.t
+        frac = (t - t0) / (t1 - t0)
         rate = self.integ.last["n_active"] / wall_step if wall_step > 0 else 0.0
         bar = "#" * int(30 * frac)
-        line = (f"\r[{bar:<30}] {100 * frac:5.1f}%  t = {self.integ.t:.5g}  dt = {dt:.3e}  "
-                f"step {self.integ.step_count}  {rate:.3g} updates/s")
+        when = (f"z = {1.0 / self.integ.a - 1.0:.4g}" if self.setup.cosmology is not None
+                else f"t = {t:.5g}")
+        if not hasattr(self, "_progress0"):
+            self._progress0 = t
+        done = (t - self._progress0) / (t1 - t0)
+        spent = wallclock.time() - wall0
+        left = f"  {_duration(spent * (1.0 - frac) / done)} left" if done > 0 else ""
+        line = (f"\r[{bar:<30}] {100 * frac:5.1f}%  {when}  dt = {dt:.3e}  step "
+                f"{self.integ.step_count}  {rate:.3g} updates/s{left}")
         if sys.stderr.isatty():
-            sys.stderr.write(line)
+            sys.stderr.write(line + " " * 8)
             sys.stderr.flush()
         elif self.integ.step_count % 50 == 0:
             sys.stderr.write(line[1:] + "\n")

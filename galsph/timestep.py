@@ -17,6 +17,8 @@ Dalla Vecchia 2012):
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -28,8 +30,31 @@ TICKS = np.int64(1) << np.int64(MAX_DEPTH)
 LIMITER_DELTA = 2                   # largest allowed bin difference between neighbours
 
 
+# Rows of a step-integral table (the `Comoving` service of physics/cosmology.py tabulates
+# K(x) = ∫ dt / a^p over x = ln a for these exponents p; integrator.py derives them):
+TIME, DRIFT, GRAVITY, HYDRO, ENTROPY, EXTERNAL = range(6)
+
+
+def kick_powers(gamma: float) -> tuple:
+    """The exponents p of ∫ dt / a^p for the rows TIME .. EXTERNAL (integrator.py docstring)."""
+    return (0.0, 2.0, 1.0, 3.0 * (gamma - 1.0), 0.5 * (3.0 * gamma - 1.0), -1.0)
+
+
+@njit(cache=True, inline="always")
+def table_value(K, dK, x0, dx, row, x):
+    """Cubic Hermite interpolation of K[row] (values K, derivatives dK on the grid x0 + k dx) at x:
+    K(x) = h00 K_k + h10 dx K'_k + h01 K_k+1 + h11 dx K'_k+1, t = (x - x_k) / dx."""
+    s = (x - x0) / dx
+    k = min(max(int(math.floor(s)), 0), K.shape[1] - 2)
+    t = s - k
+    t1 = 1.0 - t
+    return ((1.0 + 2.0 * t) * t1 * t1 * K[row, k] + t * t1 * t1 * dx * dK[row, k]
+            + t * t * (3.0 - 2.0 * t) * K[row, k + 1] - t * t * t1 * dx * dK[row, k + 1])
+
+
 class Timeline:
-    """Integer timeline of one segment [t_begin, t_end]."""
+    """Integer timeline of one segment [t_begin, t_end] of the timeline variable (the time t, or
+    x = ln a in comoving runs)."""
 
     def __init__(self, t_begin: float, t_end: float):
         self.t_begin = float(t_begin)

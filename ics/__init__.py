@@ -5,8 +5,7 @@ support-radius guess and either `extra["A"]` (the entropy, when the problem is d
 pressures) or `extra["u"]` (the specific internal energy, when it is defined by energies; the
 run converts u to A consistently with the chosen scheme, iterating for pressure-entropy).
 """
-from . import clouds, disks, file, flows, shocks, spheres
-from . import cosmological
+from . import clouds, cosmological, disks, file, flows, shocks, spheres
 
 PROBLEMS = {
     "riemann": (shocks.RIEMANN_SCHEMA, shocks.make_riemann),
@@ -22,4 +21,5 @@ PROBLEMS = {
     "uniform": (flows.UNIFORM_SCHEMA, flows.make_uniform),
     "file": (file.FILE_SCHEMA, file.make_file),
     "zeldovich_pancake": (cosmological.SCHEMA, cosmological.make_zeldovich_pancake),
+    "cosmic_mean": (cosmological.MEAN_SCHEMA, cosmological.make_cosmic_mean),
 }

@@ -1,4 +1,5 @@
-"""Cosmological initial conditions: the 3D Zel'dovich pancake (galaxy_physics.md §C.6).
+"""Cosmological initial conditions: a box at the mean density (`cosmic_mean`, SWIFT's
+ConstantCosmoVolume, galaxy_physics.md §A.8) and the 3D Zel'dovich pancake (§C.6).
 
 One plane wave along x with wavelength = the (cubic, periodic) box side L, in an Einstein-de
 Sitter universe, caustic at z_caustic; gas (and, by default, dark matter with the same
@@ -57,6 +58,17 @@ SCHEMA = {
     "mean_molecular_weight": Key("float", 1.22, min=0.0, exclusive_min=True, max=100.0,
                                  help="mu of u = k_B T/((gamma - 1) mu m_H): 1.22 neutral "
                                       "primordial (X = 0.76), below 1e4 K (SWIFT's pancake: 1)"),
+}
+
+MEAN_SCHEMA = {
+    "problem": Key("str", "cosmic_mean"),
+    "T_initial": Key("float", 100.0, min=0.0, exclusive_min=True, help="K, at a_begin"),
+    "resolution": Key("int", 32, min=2, max=2048, help="particles per box side of each species"),
+    "lattice": Key("str", "glass", choices=("cubic", "glass"),
+                   help="gas positions: a glass (ics/glass.py) or a cubic lattice"),
+    "dark_matter": Key("bool", False, help="dark matter (Omega0 - OmegaBaryon) on a cubic "
+                                           "lattice offset by half a cell"),
+    "mean_molecular_weight": SCHEMA["mean_molecular_weight"],
 }
 
 _COMOVING = ("a_begin", "Omega0", "OmegaBaryon", "H0", "G")
@@ -155,4 +167,48 @@ def make_zeldovich_pancake(params, ctx) -> Particles:
     dm.ptype[:] = DM
     parts = Particles.concatenate([gas, dm])
     parts.extra["u"] = np.concatenate([u, np.zeros(n_dm)])
+    return parts
+
+
+def make_cosmic_mean(params, ctx) -> Particles:
+    """Gas at rest (no peculiar velocity) at the mean baryon density Omega_b rho_crit, uniform
+    temperature T_initial at a_begin, and optionally dark matter at (Omega0 - Omega_b) rho_crit:
+    the comoving density must stay constant and T fall as a^-2 (3(gamma-1) in general)."""
+    missing = [k for k in _COMOVING if ctx.get(k) is None]
+    if missing:
+        raise ValueError('problem = "cosmic_mean" needs comoving integration: set [cosmology] '
+                         "on = true")
+    box = np.asarray(ctx["box"], dtype=np.float64)
+    if not (ctx.get("periodic", True) and np.all(box == box[0])):
+        raise ValueError('problem = "cosmic_mean" needs a periodic cubic box')
+    om, ob = float(ctx["Omega0"]), float(ctx["OmegaBaryon"])
+    if not ob > 0.0:
+        raise ValueError(f"OmegaBaryon = {ob:g}: must be > 0 for a gas box ([cosmology])")
+    if params["dark_matter"] and not om > ob:
+        raise ValueError(f"OmegaBaryon = {ob:g}: must be < Omega0 = {om:g} with [ics] "
+                         "dark_matter = true")
+    L, n_side = float(box[0]), params["resolution"]
+    check_count(float(n_side) ** 3 * (2 if params["dark_matter"] else 1))
+    rho_crit = critical_density(float(ctx["H0"]), float(ctx["G"]) or G_CODE)
+    spacing = L / n_side
+    if params["lattice"] == "glass":
+        from .glass import tiled
+        pos, _ = tiled(np.zeros(3), np.full(3, L), spacing, 3)
+    else:
+        pos = lattice(np.zeros(3), np.full(3, L), [n_side] * 3, "cubic")
+    n = len(pos)
+    h = np.full(n, support_radius(n / L ** 3, ctx["n_ngb"], 3))
+    gas = Particles.gas(pos, np.zeros((n, 3)), np.full(n, ob * rho_crit * L ** 3 / n), h=h)
+    u = np.full(n, u_from_temperature(params["T_initial"], params["mean_molecular_weight"],
+                                      ctx["gamma"]))
+    if not params["dark_matter"]:
+        gas.extra["u"] = u
+        return gas
+    q = np.mod(lattice(np.zeros(3), np.full(3, L), [n_side] * 3, "cubic") + 0.5 * spacing, L)
+    dm = Particles.gas(q, np.zeros_like(q), np.full(len(q), (om - ob) * rho_crit * L ** 3
+                                                    / len(q)),
+                       ids=np.arange(n + 1, n + len(q) + 1))
+    dm.ptype[:] = DM
+    parts = Particles.concatenate([gas, dm])
+    parts.extra["u"] = np.concatenate([u, np.zeros(len(q))])
     return parts

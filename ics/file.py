@@ -3,7 +3,9 @@ tool (`[ics] problem = "file"`, and `galsph run RUNDIR --from-snapshot FILE`).
 
 The thermal state is the entropy A when the file is a galsph snapshot of the configured scheme
 (bit-compatible), else the internal energy u (converted to A by the run, iterating for
-pressure-entropy); `thermal` forces one.  Missing smoothing lengths are estimated from the
+pressure-entropy); `thermal` forces one.  Comoving runs read GADGET's conventions
+(galaxy_physics.md §A.7): comoving positions, velocities sqrt(a) dx/dt (returned as peculiar
+velocities, as every IC generator gives them), physical InternalEnergy and Entropy.  Missing smoothing lengths are estimated from the
 distance to the N_ngb-th nearest neighbour (the support radius of a uniform kernel count).
 """
 from __future__ import annotations
@@ -64,6 +66,17 @@ def make_file(params, ctx):
         if not np.allclose(used, box[:dim], rtol=1e-9, atol=0):
             raise ICFileError(f"{path}: box {used.tolist()} differs from [simulation] box_size "
                               f"= {box[:dim].tolist()}")
+    if ctx.get("comoving"):     # GADGET's sqrt(a) dx/dt -> the peculiar velocity sqrt(a) u
+        file_a = float(hdr.get("Time", 0.0))
+        if int(hdr.get("ComovingIntegrationOn", 1)) == 1 and file_a > 0 and \
+                not np.isclose(file_a, ctx["a_begin"], rtol=1e-9, atol=0):
+            raise ICFileError(f"{path}: Time = {file_a:.9g} (a scale factor) differs from the "
+                              f"run's start a = {ctx['a_begin']:.9g} ([cosmology] a_begin/z_begin)")
+        if hdr.get("VelocityConvention", "sqrt(a) dx/dt") == "sqrt(a) dx/dt":
+            parts.vel *= np.sqrt(ctx["a_begin"])
+    elif int(hdr.get("ComovingIntegrationOn", 0)) == 1:
+        raise ICFileError(f"{path}: a comoving snapshot (ComovingIntegrationOn = 1); the run "
+                          "needs [cosmology] on = true")
     gas = parts.ptype == 0
     have = set(hdr["present"].get(0, []))
     if gas.any():

@@ -22,6 +22,9 @@ class SourceTerm(Protocol):
         """Change A, v, mass or types of the active particles over dt."""
 
 
-from . import potentials, turbulence
+from . import cosmology, potentials, turbulence
 
 MODULES = {"potential": potentials.from_config, "turbulence": turbulence.from_config}
+# every section a module owns: its keys (validated by galsph.config); cosmology is the service
+# of the timeline (physics/cosmology.py from_config), not a source term
+SECTIONS = {m.NAME: m.SCHEMA for m in (cosmology, potentials, turbulence)}

@@ -1,4 +1,4 @@
-"""Static external potentials (`[potential]`, keys in galsph.config): a softened point mass and a
+"""Static external potentials (`[potential]`, its keys in SCHEMA): a softened point mass and a
 Hernquist halo.
 
 A source term (DESIGN §3): `apply` adds g(x) = -grad Phi to the accelerations of the active
@@ -11,6 +11,19 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from galsph.config import Key
+
+NAME = "potential"
+SCHEMA = {
+    "type": Key("str", "none", choices=("none", "point_mass", "hernquist")),
+    "M": Key("float", 1.0, min=0.0, exclusive_min=True, help="mass (code units)"),
+    "G": Key("float", 0.0, min=0.0, help="gravitational constant; 0 = the physical value"),
+    "softening": Key("float", 0.0, min=0.0, help="point_mass: Plummer softening length"),
+    "a": Key("float", 1.0, min=0.0, exclusive_min=True, help="hernquist: scale radius"),
+    "centre": Key("floats", [], help="position of the centre (default: the box centre)"),
+    "timestep_fraction": Key("float", 0.01, min=0.0, max=1.0, exclusive_min=True,
+                             help="dt <= this fraction of the local orbital period"),
+}
 
 POINT_MASS, HERNQUIST = 0, 1
 
@@ -72,11 +85,11 @@ class ExternalPotential:
             return self.fraction * 2.0 * np.pi * np.sqrt(r / np.linalg.norm(g, axis=1))
 
     def apply(self, parts, active, dt, state):
-        """acc += g(x) for the active particles."""
+        """acc_ext += g(x) for the active particles."""
         idx = np.flatnonzero(active) if active.dtype == np.bool_ else active
         phi = np.zeros(parts.n)
         _field(parts.pos, np.ascontiguousarray(idx, dtype=np.int64), self.centre, self.kind,
-               self.GM, self.eps, self.a, parts.acc, phi)
+               self.GM, self.eps, self.a, parts.acc_ext, phi)
 
     def potential_energy(self, parts):
         """sum_i m_i Phi(x_i)."""
@@ -87,6 +100,12 @@ def from_config(section, ctx):
     """The configured potential, or None for type = "none"."""
     if section["type"] == "none":
         return None
+    if ctx.get("comoving"):
+        raise ValueError(f"type = \"{section['type']}\": a static potential needs a run in "
+                         "physical time ([cosmology] on = false)")
+    if section["centre"] and len(section["centre"]) != ctx["dim"]:
+        raise ValueError(f"centre = {section['centre']}: must have one entry per dimension "
+                         f"(dimensions = {ctx['dim']})")
     centre = np.zeros(3)
     if section["centre"]:
         centre[:len(section["centre"])] = section["centre"]

@@ -16,6 +16,24 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from galsph.config import Key
+
+NAME = "turbulence"
+SCHEMA = {
+    "on": Key("bool", False, help="solenoidal Ornstein-Uhlenbeck driving (periodic 3D cube)"),
+    "acceleration": Key("float", 0.2, min=0.0, exclusive_min=True,
+                        help="rms of each Cartesian component of the field (rms |a| is "
+                             "sqrt(3) times this)"),
+    "k_min": Key("float", 1.0, min=0.0, max=32.0, exclusive_min=True,
+                 help="driven |n| range, k = 2 pi n / L"),
+    "k_max": Key("float", 3.0, min=0.0, max=32.0, exclusive_min=True),
+    "t_corr": Key("float", 1.0, min=0.0, exclusive_min=True,
+                  help="correlation time of the OU process"),
+    "dt_update": Key("float", 0.01, min=0.0, exclusive_min=True,
+                     help="the field changes at multiples of this"),
+    "seed": Key("int", 1, min=0, max=2 ** 63 - 1),
+}
+
 
 @njit(cache=True, parallel=True)
 def _field(pos, idx, kvec, amp_re, amp_im, L, acc):
@@ -89,13 +107,13 @@ class Driving:
         return None
 
     def apply(self, parts, active, dt, state):
-        """acc += a(x, t) for the active gas particles."""
+        """acc_ext += a(x, t) for the active gas particles."""
         self.advance(state.t)
         idx = np.flatnonzero(active) if active.dtype == np.bool_ else np.asarray(active)
         idx = idx[parts.ptype[idx] == 0]
         _field(parts.pos, np.ascontiguousarray(idx, dtype=np.int64), self.kvec,
                np.ascontiguousarray(self.amp.real), np.ascontiguousarray(self.amp.imag), self.L,
-               parts.acc)
+               parts.acc_ext)
 
     def state(self) -> dict:
         return {"amp_re": self.amp.real.copy(), "amp_im": self.amp.imag.copy(),
@@ -112,12 +130,20 @@ MAX_UPDATES = 10 ** 7     # field updates per run (each draws and projects every
 def from_config(section, ctx):
     if not section["on"]:
         return None
+    box = np.asarray(ctx["box"])
+    if not (ctx["dim"] == 3 and ctx["periodic"] and np.all(box == box[0])):
+        raise ValueError("on = true: needs a periodic cube in 3D ([simulation] dimensions = 3, "
+                         "periodic = true, equal box_size)")
+    if ctx.get("comoving"):
+        raise ValueError("on = true: driving needs a run in physical time ([cosmology] on = "
+                         "false)")
+    if section["k_max"] < section["k_min"]:
+        raise ValueError(f"k_max = {section['k_max']:g}: must be >= k_min")
     span = ctx.get("t_end", 0.0) - ctx.get("t_begin", 0.0)
     if span / section["dt_update"] > MAX_UPDATES:
         raise ValueError(f"dt_update = {section['dt_update']:g}: gives "
                          f"{span / section['dt_update']:.3g} field updates in [t_begin, t_end]; "
                          f"must be >= (t_end - t_begin) / {MAX_UPDATES} = {span / MAX_UPDATES:.3g}")
-    box = np.asarray(ctx["box"])
     return Driving(float(box.max()), section["acceleration"], section["k_min"],
                    section["k_max"], section["t_corr"], section["dt_update"], section["seed"],
                    ctx.get("t_begin", 0.0))

@@ -41,6 +41,7 @@ class Mutant(NamedTuple):
 IGNORE = ("--ignore=tests/test_mutants.py", "--ignore=tests/test_cache.py")
 H, T, P = "tests/test_hydro.py", "tests/test_timestep.py", "tests/test_physics.py"
 L = "tests/test_lagrangian.py"
+C = "tests/test_comoving.py"
 
 MUTANTS = {
     "grad-h factor F = 0": Mutant(
@@ -93,9 +94,9 @@ MUTANTS = {
     "limiter ignores neighbours active together": Mutant(
         "galsph/integrator.py", "self._limit_active_neighbours(active, active[b > old])", "pass",
         (T,)),
-    "wake-up kick correction dropped": Mutant(
-        "galsph/integrator.py", "corr = (self.t - tl.time(p.ti_begin[wake])) - 0.5 * tl.dt(old_bin)",
-        "corr = 0.0 * ((self.t - tl.time(p.ti_begin[wake])) - 0.5 * tl.dt(old_bin))", (T,)),
+    "wake-up: opening kick from the old half-kicked state": Mutant(
+        "galsph/integrator.py", "vel_full[i, k] = (vel[i, k] + acc[i, k] * fh",
+        "vel_full[i, k] = (vel_full[i, k] + acc[i, k] * fh", (T,)),
     "gravity softening support halved": Mutant(
         "galsph/gravity.py", "    if r >= h:\n        rinv = 1.0 / r\n",
         "    h = 0.5 * h\n    if r >= h:\n        rinv = 1.0 / r\n", ("tests/test_gravity.py",)),
@@ -103,9 +104,27 @@ MUTANTS = {
         "physics/cosmology.py", "np.exp(-np.asarray(x, dtype=float)) - 1.0",
         "np.exp(-np.asarray(x, dtype=float))", ("tests/test_cosmology.py",)),
     "cosmology: table slopes of the wrong power": Mutant(
-        "physics/cosmology.py", "CubicHermiteSpline(self.x, K, 1.0 / (np.exp(p * self.x) * Hx))",
-        "CubicHermiteSpline(self.x, K, 1.0 / (np.exp((p + 1) * self.x) * Hx))",
-        ("tests/test_cosmology.py",)),
+        "physics/cosmology.py", "self.dK[r] = 1.0 / (np.exp(p * grid) * Hx)",
+        "self.dK[r] = 1.0 / (np.exp((p + 1) * grid) * Hx)", ("tests/test_cosmology.py",)),
+    "comoving: no Hubble flow in the pair speed": Mutant(
+        "galsph/hydro/force.py", "dvz * dz + hubble_a2 * r2) * rinv", "dvz * dz) * rinv", (C,)),
+    "comoving: pair speed without fac_mu": Mutant(
+        "galsph/hydro/__init__.py", "fac_mu = frame.a ** (0.5 * (3.0 * p.gamma - 5.0))",
+        "fac_mu = 1.0", (C,)),
+    "comoving: entropy kicked with ∫dt/a^4 (SWIFT's P-SPH)": Mutant(
+        "galsph/timestep.py", "0.5 * (3.0 * gamma - 1.0), -1.0)", "0.5 * (3.0 * gamma + 3.0), -1.0)",
+        (C,)),
+    "comoving: hydro kick ∫dt/a^(3 gamma - 2)": Mutant(
+        "galsph/timestep.py", "3.0 * (gamma - 1.0), 0.5", "3.0 * gamma - 2.0, 0.5", (C,)),
+    "comoving: drift ∫dt/a": Mutant(
+        "galsph/timestep.py", "return (0.0, 2.0, 1.0,", "return (0.0, 1.0, 1.0,", (C,)),
+    "comoving: gravity kick ∫dt": Mutant(
+        "galsph/timestep.py", "return (0.0, 2.0, 1.0,", "return (0.0, 2.0, 0.0,", (C,)),
+    "comoving: snapshot u without a^-3 on rho_bar": Mutant(
+        "galsph/io/snapshot.py", "(parts.rho_bar[idx] / ctx[\"a\"] ** 3)", "(parts.rho_bar[idx])",
+        (C,)),
+    "comoving: IC u taken as comoving": Mutant(
+        "galsph/integrator.py", "values = values * self._u_factor()", "pass", (C,)),
     "Hernquist field with (r + a)^3": Mutant(
         "physics/potentials.py", "f = -GM / (r * (r + a) ** 2)", "f = -GM / (r * (r + a) ** 3)",
         (P,)),

@@ -108,24 +108,24 @@ def test_existing_output_is_not_overwritten(tmp_path):
 def test_used_parameters_has_every_default(tmp_path):
     import tomllib
     from galsph.config import SCHEMA
+    from galsph.physics import SECTIONS
     run = tmp_path / "run"
     run.mkdir()
     (run / "config.toml").write_text(GOOD)
     res = _run(["run", str(run), "--quiet"], tmp_path)
     assert res.returncode == 0, res.stderr
     used = tomllib.loads((run / "output" / "used_parameters.toml").read_text())
-    for sec, keys in SCHEMA.items():
+    for sec, keys in (SCHEMA | SECTIONS).items():
         assert set(keys) <= set(used[sec]), sec
     assert used["hydro"]["scheme"] == "pressure-entropy"
     assert used["ics"]["lattice"] == "auto" and used["ics"]["spacing"] == "density"
     assert used["hydro"]["n_ngb"] == 5.0 and used["hydro"]["h_max"] == 1.0
     assert used["time"]["dt_max"] == pytest.approx(0.01)
     # the file is itself a valid config for the same run
-    from galsph.config import load
     reload = tmp_path / "again"
     reload.mkdir()
     (reload / "config.toml").write_text((run / "output" / "used_parameters.toml").read_text())
-    cfg = load(reload / "config.toml")
+    cfg = runmod.load_config(reload / "config.toml")
     assert cfg.hydro["n_ngb"] == 5.0
 
 
@@ -143,11 +143,12 @@ from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 from galsph import cli
 from galsph import config as cfgmod, run as runmod
-from galsph.config import ICS_SECTION, SCHEMA, ConfigError, Key, toml_repr, load, plain
+from galsph.config import ICS_SECTION, SCHEMA, ConfigError, Key, toml_repr, plain
 from galsph.ics import PROBLEMS
+from galsph.physics import SECTIONS
 
 BASE = tomllib.loads(GOOD)
-SCHEMAS = dict(SCHEMA) | {ICS_SECTION: PROBLEMS["riemann"][0]}
+SCHEMAS = dict(SCHEMA) | dict(SECTIONS) | {ICS_SECTION: PROBLEMS["riemann"][0]}
 NAMES = st.from_regex(r"[a-z][a-z_]{0,11}", fullmatch=True)
 STRINGS = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=8)
 ODD_NUMBERS = st.sampled_from([math.nan, math.inf, -math.inf, 10 ** 400])   # never allowed
@@ -296,7 +297,7 @@ class _Accepted(Exception):
 
 def _resolved(path, ics=None):
     """The config of `path` with every default filled in, as in output/used_parameters.toml."""
-    cfg = load(path)
+    cfg = runmod.load_config(path)
     doc = cfg.as_dict()
     doc[ICS_SECTION] = plain(runmod.ics_params(ics or dict(cfg.ics), path)[1])
     return doc
@@ -305,8 +306,8 @@ def _resolved(path, ics=None):
 def _schema(doc, section):
     if section == ICS_SECTION:
         return PROBLEMS[doc[ICS_SECTION]["problem"]][0]
-    assert section in SCHEMA, f"[{section}] has no schema"
-    return SCHEMA[section]
+    assert section in SCHEMA or section in SECTIONS, f"[{section}] has no schema"
+    return SCHEMA.get(section) or SECTIONS[section]
 
 
 def _keys(doc):
@@ -464,10 +465,17 @@ def test_restart_check_treats_keys_an_older_checkpoint_lacks_as_defaults():
     from galsph.config import physics_changes
     old = {"hydro": {"gamma": 1.4}, "output": {"interval": 0.1}}
     assert physics_changes(old, {"hydro": {"gamma": 1.4, "conductivity": 0.0},
-                                 "turbulence": {"on": False}, "output": {"interval": 0.5}}) == []
+                                 "turbulence": {"on": False}, "output": {"interval": 0.5}},
+                           SECTIONS) == []
     assert physics_changes(old, {"hydro": {"gamma": 1.4, "conductivity": 0.25}}) == \
         [("hydro", "conductivity", 0.0, 0.25)]
     assert physics_changes(old, {"hydro": {"gamma": 1.5}}) == [("hydro", "gamma", 1.4, 1.5)]
+    # the retired [units]: an older checkpoint continues when it ran in today's units
+    units = {"length_in_cm": 3.085677580962325e21, "mass_in_g": 1.98841586e43,
+             "velocity_in_cm_per_s": 1.0e5}
+    assert physics_changes(old | {"units": units}, {"hydro": {"gamma": 1.4}}) == []
+    assert physics_changes(old | {"units": units | {"length_in_cm": 3.0857e24}},
+                           {"hydro": {"gamma": 1.4}})[0][:2] == ("units", "length_in_cm")
 
 
 def test_output_directory_that_is_a_file_is_refused_and_kept(tmp_path):

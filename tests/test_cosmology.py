@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from galsph.physics.cosmology import Comoving, Static
+from galsph.physics.cosmology import Comoving
+from galsph.timestep import kick_powers
 
 H0 = 0.1            # (km/s)/(kpc/h)
 GAMMA = 1.4         # hydro-kick power 3 (gamma - 1) = 1.2, distinct from the drift's 2
@@ -61,19 +62,29 @@ def test_open_universe_and_h_of_a():
 def test_time_inverts_and_steps_add_up():
     c = Comoving.from_parameters(0.3, 0.7, 0.048, 0.7, H0, 1 / 50, 1.0)
     x = np.linspace(np.log(1 / 50), 0.0, 333)
-    np.testing.assert_allclose(c.x_at_time(c.time(x)), x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(c.time(x), c.integral(0.0, x[0], x), rtol=1e-15)
     # K over [x0, x2] is K over [x0, x1] plus K over [x1, x2] (the KDK halves of a step)
     for p in (0.0, 1.0, 2.0):
         whole = c.integral(p, x[0], x[-1])
         assert c.integral(p, x[0], x[100]) + c.integral(p, x[100], x[-1]) == \
             pytest.approx(whole, rel=1e-14)
     # a physical step dt becomes d ln a = H dt
-    assert c.dx(1e-3, x[5]) == pytest.approx(c.H(x[5]) * 1e-3, rel=1e-15)
+    assert c.dx_of_dt(1e-3, x[5]) == pytest.approx(c.H(x[5]) * 1e-3, rel=1e-15)
     with pytest.raises(ValueError, match="outside the table"):
         c.integral(2.0, x[0], 0.1)
 
 
-def test_static_service_is_the_identity():
-    s = Static()
-    assert not s.comoving and s.integral(2.0, 0.25, 1.0) == 0.75 and s.dx(0.1, 3.0) == 0.1
-    assert s.a(5.0) == 1.0 and s.H(5.0) == 0.0
+def test_h_dot_and_the_kick_rows():
+    """dH/dt against a finite difference of H(t); the integrator's rows are the exponents of
+    galaxy_physics.md §A.2 (hydro 3(gamma-1), entropy (3 gamma - 1)/2: 2 and 2 for 5/3)."""
+    c = Comoving.from_parameters(0.3, 0.7, 0.048, 0.7, H0, 1 / 50, 1.0, radiation=True,
+                                 powers=kick_powers(GAMMA))
+    x = np.log(np.array([0.03, 0.2, 0.9]))
+    dx = 1e-5
+    fd = (c.H(x + dx) - c.H(x - dx)) / (2 * dx) * c.H(x)     # dH/dt = H dH/d ln a
+    np.testing.assert_allclose(c.H_dot(x), fd, rtol=1e-8)
+    assert kick_powers(5 / 3) == pytest.approx((0.0, 2.0, 1.0, 2.0, 2.0, -1.0))
+    # every row integrates its own power (the rows are not mixed up)
+    for r, p in enumerate(kick_powers(GAMMA)):
+        ref = quad(lambda y: 1 / (np.exp(p * y) * c.H(y)), x[0], x[1], epsrel=1e-12)[0]
+        assert c.integral(p, x[0], x[1]) == pytest.approx(ref, rel=1e-10)

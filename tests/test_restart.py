@@ -32,6 +32,10 @@ PROBLEMS = {   # small versions of the run directories, individual timesteps (th
                                           "output.interval=0.1", "turbulence.acceleration=1.0",
                                           "gravity.on=true", "gravity.G=1",
                                           "gravity.softening={ gas = 0.1 }"]),
+    # comoving: gas and dark matter, TreePM, the timeline in ln a
+    # (dt_max large: the gravity criterion spreads the bins)
+    "zeldovich": ("zeldovich_pancake", ["ics.resolution=8", "cosmology.z_end=30.0",
+                                        "time.dt_max=1.0", "output.redshifts=[60.0]"]),
 }
 
 
@@ -392,8 +396,8 @@ def test_nan_during_the_run_stops_it_with_a_crash_snapshot(tmp_path, capsys, mon
     force = Hydro.force
     calls = []
 
-    def poisoned(self, parts, tree, active):
-        force(self, parts, tree, active)
+    def poisoned(self, parts, tree, active, **kw):
+        force(self, parts, tree, active, **kw)
         calls.append(1)
         if len(calls) == 30:
             parts.acc[np.flatnonzero(active)[0]] = np.nan

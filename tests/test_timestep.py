@@ -89,7 +89,7 @@ class _Timestep:
 
     def apply(self, parts, active, dt, state):
         if self.g is not None:
-            parts.acc[active] += self.g
+            parts.acc_ext[active] += self.g
 
 
 def _uniform(m=8, bulk=(0.0, 0.0, 0.0), kind="bcc"):
@@ -235,11 +235,12 @@ def test_state_check_finds_each_bad_field_and_kick_keeps_nan():
     p.A[:] = p.A_full[:] = p.rho_bar[:] = p.P_bar[:] = 1.0
     p.ptype[5] = 1                                      # collisionless: A = 0 is fine
     p.A[5] = p.A_full[5] = 0.0
-    args = lambda: (p.ptype, p.acc, p.pos, p.vel, p.vel_full, p.dAdt, p.mass, p.A, p.A_full,
-                    p.h, p.rho_bar, p.P_bar)
+    args = lambda: (p.ptype, p.acc, p.acc_grav, p.acc_pm, p.acc_ext, p.pos, p.vel, p.vel_full,
+                    p.dAdt, p.mass, p.A, p.A_full, p.h, p.rho_bar, p.P_bar)
     idx = np.arange(n)
     assert state_ok(idx, *args())
-    for name, i, value in (("acc", 2, np.nan), ("vel_full", 1, np.inf), ("h", 0, np.nan),
+    for name, i, value in (("acc", 2, np.nan), ("acc_pm", 0, np.inf), ("acc_ext", 4, np.nan),
+                           ("vel_full", 1, np.inf), ("h", 0, np.nan),
                            ("A", 3, -1e-3), ("rho_bar", 4, 0.0)):
         arr = getattr(p, name)
         old = arr[i].copy()
@@ -249,8 +250,9 @@ def test_state_check_finds_each_bad_field_and_kick_keeps_nan():
         arr[i] = old
     # a NaN rate survives the half kick (no max() swallowing it), so the check sees it
     p.dAdt[1] = np.nan
-    kick(np.array([1]), p.time_bin, 1.0, p.vel, p.vel_full, p.acc, p.A, p.A_full, p.dAdt,
-         np.zeros(0), True)
+    kick(np.array([1]), p.time_bin, p.ti_begin, 0.0, 1.0, 1.0, False, np.zeros((6, 2)),
+         np.zeros((6, 2)), 0.0, 1.0, p.vel, p.vel_full, p.acc, p.acc_grav, p.acc_pm, p.acc_ext,
+         p.A, p.A_full, p.dAdt, np.zeros(0), True)
     assert np.isnan(p.A[1]) and not state_ok(idx, *args())
 
 

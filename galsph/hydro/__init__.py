@@ -6,10 +6,31 @@ coupling_weights(x, y, gamma) -> Z, entropy_rate(du, A, rho_bar, y, S, gamma) ->
 predict(...) (drift rho, rho_bar, y, P, c of particles that get no density pass) and
 thermal_energy(mass, A, rho_bar, x_density, y, S, gas, gamma) -> E_th.
 `Hydro` runs the passes in order on a `Particles` store and a `tree.Tree`.
+
+Comoving runs (a `Frame` a, H, dH/dt given to the passes; galaxy_physics.md §A.3, §A.4): the sums
+are the flat-space ones in comoving x, H_c, rho_c = a^3 rho, P_c = A rho_c^gamma = a^(3 gamma) P and
+the velocity variable p = a^2 dx/dt, so c_c = a^(3(gamma-1)/2) c.  The pair approach speed is the
+physical one, (Δp.Δx + a^2 H r^2)/r = a w (Δv_phys = Δp/a + a H Δx, Δr = a Δx), times
+fac_mu = a^((3 gamma - 5)/2): w_c = a^(3(gamma-1)/2) w in the units of c_c, so v_sig,c =
+c_c,i + c_c,j - 3 w_c = a^(3(gamma-1)/2) v_sig and Pi_c = -(alpha/2) v_sig,c w_c / rho_c =
+a^(3 gamma - 6) Pi.  The viscous acceleration -sum m Pi grad_r W = a^(6 - 3 gamma) a^-4
+(-sum m Pi_c grad_x W_c) scales as the pressure term (a^(2 - 3 gamma)), so both go into one
+acceleration (integrator.py kicks it with ∫dt/a^(3(gamma-1))).  The heating
+du/dt = 1/2 sum m Pi w dW/dr = a^(6 - 3 gamma) a^(-3(gamma-1)/2) a^-4 (du/dt)_c = a^((7 - 9 gamma)/2)
+(du/dt)_c, and the conduction term (u_c = a^(3(gamma-1)) u) scales alike, so
+dA/dt = (gamma-1) rho^(1-gamma) du/dt = a^(3(gamma-1)) a^((7 - 9 gamma)/2) (dA/dt)_c =
+a^((1 - 3 gamma)/2) (dA/dt)_c (pressure-entropy: its denominator y^(gamma-1)/(gamma-1) + S scales
+as rho^(gamma-1) too).  `dAdt` holds (dA/dt)_c, kicked with ∫dt/a^((3 gamma - 1)/2) (∫dt/a^2 for
+gamma = 5/3; SWIFT's pressure-entropy scheme multiplies by a further a^-2).  The viscosity
+switches take the physical velocity gradient: with u = p/a^2 = dx/dt (integrator.py),
+div_r v = div_x u + d H, d(div v)/dt = tr grad(du/dt) - tr((grad u)^2) + d dH/dt, the shear and
+curl of u unchanged (H 1 has neither), c = a^(-3(gamma-1)/2) c_c, H = a H_c.  H_c and rho_c are
+predicted with div_x u over physical time.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -46,6 +67,13 @@ class HydroError(RuntimeError):
     def __init__(self, message, ids=()):
         super().__init__(message)
         self.ids = [int(i) for i in ids]
+
+
+class Frame(NamedTuple):
+    """The background of a comoving step: scale factor, Hubble rate and its time derivative."""
+    a: float
+    H: float
+    H_dot: float
 
 
 @dataclass(frozen=True)
@@ -125,11 +153,13 @@ class Hydro:
                 setattr(self, k, np.ascontiguousarray(v))
 
     # -- passes ------------------------------------------------------------------------------
-    def density(self, parts, tree, active, dt=0.0, iterate_h=True):
+    def density(self, parts, tree, active, dt=0.0, iterate_h=True, vel=None, acc=None,
+                frame=None):
         """Smoothing lengths, density sums, P, rho_bar, c, F, gradients and the viscosity switch.
 
-        dt: the step each active particle just completed (scalar or per particle), for the
-        viscosity-switch decay."""
+        dt: the step each active particle just completed (scalar or per particle; physical
+        time), for the viscosity-switch decay.  vel, acc: the velocity field of the gradients
+        and its rate (default parts.vel, parts.acc; comoving: u and du/dt, module docstring)."""
         p = self.p
         n = parts.n
         self._ensure(n)
@@ -137,7 +167,9 @@ class Hydro:
         s = self.sums
         x = self.scheme.weights(parts.mass, parts.A, p.gamma)
         tol = p.h_tolerance if iterate_h else np.inf
-        solve_h_and_sums(*walk_args(tree, active), parts.pos, parts.vel, parts.acc, parts.mass, x,
+        vel = parts.vel if vel is None else vel
+        acc = parts.acc if acc is None else acc
+        solve_h_and_sums(*walk_args(tree, active), parts.pos, vel, acc, parts.mass, x,
                          parts.h, active, self.period, p.dim, self.kid, self.sigma, self.kappa,
                          p.n_ngb, tol, p.h_min, self.h_max, p.h_max_iterations,
                          s.n, s.dn_dH, s.rho, s.y, s.dy_dH, s.grad, s.status,
@@ -170,21 +202,35 @@ class Hydro:
         self.shear2[ia] = s.grad[ia, 2]
         self.ddiv_dt[ia] = s.grad[ia, 3]
         parts.dhdt[ia] = parts.h[ia] / p.dim * parts.div_v[ia]
+        div, ddiv, v_sig, c, h = parts.div_v, self.ddiv_dt, parts.v_sig, parts.c, parts.h
+        if frame is not None:               # physical gradients, speeds and lengths
+            div, ddiv = self.physical_div_v(parts, frame), ddiv + p.dim * frame.H_dot
+            to_c = frame.a ** (-1.5 * (p.gamma - 1.0))
+            v_sig, c, h = v_sig * to_c, c * to_c, h * frame.a
         if p.viscosity == "cullen-dehnen":
-            cullen_dehnen_update(parts.alpha, parts.div_v, self.ddiv_dt, self.shear2, self.R,
-                                 parts.v_sig, parts.h, dt, active, p.alpha_min, p.alpha_max,
-                                 p.viscosity_decay)
+            cullen_dehnen_update(parts.alpha, div, ddiv, self.shear2, self.R, v_sig, h, dt,
+                                 active, p.alpha_min, p.alpha_max, p.viscosity_decay)
             self.alpha_eff[ia] = parts.alpha[ia]
         elif p.viscosity == "constant":
             parts.alpha[ia] = p.alpha
             self.alpha_eff[ia] = p.alpha
         else:
             parts.alpha[ia] = p.alpha
-            balsara(parts.div_v, parts.curl_v, parts.c, parts.h, p.alpha, active, self.alpha_eff)
+            balsara(div, parts.curl_v, c, h, p.alpha, active, self.alpha_eff)
 
-    def force(self, parts, tree, active):
-        """Hydro accelerations and dA/dt for active particles (after `density`)."""
+    def physical_div_v(self, parts, frame):
+        """div_r v = div_x u + d H (comoving; the module docstring)."""
+        return parts.div_v + self.p.dim * frame.H
+
+    def force(self, parts, tree, active, frame=None):
+        """Hydro accelerations and dA/dt for active particles (after `density`); comoving with
+        a frame (module docstring)."""
         p = self.p
+        hubble_a2, fac_mu, div = 0.0, 1.0, parts.div_v
+        if frame is not None:
+            hubble_a2 = frame.a ** 2 * frame.H
+            fac_mu = frame.a ** (0.5 * (3.0 * p.gamma - 5.0))
+            div = self.physical_div_v(parts, frame)
         s = self.sums
         x = self.x_density
         gas = parts.ptype == 0
@@ -198,9 +244,9 @@ class Hydro:
         else:
             u = parts.P_bar                     # not read
         force_pass(*walk_args(tree, active), parts.pos, parts.vel, parts.mass, parts.h, x, Q,
-                   self.F, parts.rho, parts.c, self.alpha_eff, parts.div_v,
+                   self.F, parts.rho, parts.c, self.alpha_eff, div,
                    parts.time_bin, Z, active, self.period, p.dim, self.kid, self.sigma,
-                   u, parts.P_bar, p.conductivity,
+                   u, parts.P_bar, p.conductivity, hubble_a2, fac_mu,
                    parts.acc, self.du_visc, parts.v_sig, self.R, self.max_ngb_bin,
                    self.min_inactive_bin, self.S, gas, track)
         if not track and bins.size:     # one bin b for all gas: the neighbour bins are b too
@@ -224,26 +270,27 @@ class Hydro:
         g = self.p.gamma
         return self.scheme.entropy_from_u(u_min, parts.rho_bar[mask], g)
 
-    def init_entropy(self, parts, tree, u=None, A=None, tol=1e-6, max_iter=100):
+    def init_entropy(self, parts, tree, u=None, A=None, tol=1e-6, max_iter=100, **density):
         """Set A (given directly, or from u: for pressure-entropy iterate A <-> rho_bar at fixed H,
-        psph.md §6.1) and converge H; returns the number of iterations used."""
+        psph.md §6.1) and converge H; returns the number of iterations used.  density: the
+        velocity field and frame of the density passes (see `density`)."""
         p = self.p
         active = parts.ptype == 0                      # the gas; other types keep A = 0
         if A is not None:
             parts.A[:] = np.where(active, A, 0.0)
-            self.density(parts, tree, active)
+            self.density(parts, tree, active, **density)
             return 0
         if not np.any(active):
             return 0
         parts.A[:] = np.where(active, 1.0, 0.0)
-        self.density(parts, tree, active)              # converges H, gives rho (x = m for SPH)
+        self.density(parts, tree, active, **density)              # converges H, gives rho (x = m for SPH)
         rho_bar = parts.rho[active]
         parts.A[active] = self.scheme.entropy_from_u(u[active], rho_bar, p.gamma)
         if self.scheme is sph:
-            self.density(parts, tree, active, iterate_h=False)
+            self.density(parts, tree, active, iterate_h=False, **density)
             return 0
         for it in range(1, max_iter + 1):
-            self.density(parts, tree, active, iterate_h=False)
+            self.density(parts, tree, active, iterate_h=False, **density)
             change = float(np.max(np.abs(parts.rho_bar[active] / rho_bar - 1.0)))
             rho_bar = parts.rho_bar[active]
             parts.A[active] = self.scheme.entropy_from_u(u[active], rho_bar, p.gamma)
@@ -252,7 +299,7 @@ class Hydro:
         else:
             raise HydroError(f"entropy from internal energy did not converge in {max_iter} "
                              f"iterations (max |d rho_bar/rho_bar| = {change:.2e} > {tol:g})")
-        self.density(parts, tree, active, iterate_h=False)
+        self.density(parts, tree, active, iterate_h=False, **density)
         return it
 
     def courant_dt(self, parts, courant, active):

@@ -40,10 +40,12 @@ def _sign(v):
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
 def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                pos, vel, mass, h, x, Q, F, rho, c, alpha, div_v, time_bin, Z, active, period,
-               dim, kernel, sigma, u, P, alpha_c,
+               dim, kernel, sigma, u, P, alpha_c, hubble_a2, fac_mu,
                acc, du_visc, v_sig, R, max_ngb_bin, min_inactive_bin, S, gas, track_bins):
     """Hydro accelerations, viscous (+ conductive) heating, v_sig, R, S and neighbour bins
-    (active particles; the bins only if track_bins, else the caller fills them)."""
+    (active particles; the bins only if track_bins, else the caller fills them).  Comoving:
+    w_ij = fac_mu min(v_ij.r_ij + a^2 H r^2, 0) / r (hubble_a2 = a^2 H; 0 and 1 in physical
+    time; hydro/__init__.py)."""
     dnorm = np.empty(h.shape[0])            # sigma / H_j^(d+1), for dW(H_j)/dr
     hinv = np.empty(h.shape[0])
     for j in prange(h.shape[0]):
@@ -135,7 +137,8 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                 dvx = vel[i, 0] - vel[j, 0]
                 dvy = vel[i, 1] - vel[j, 1]
                 dvz = vel[i, 2] - vel[j, 2]
-                w = min((dvx * dx + dvy * dy + dvz * dz) * rinv, 0.0)   # approaching pairs only
+                # approaching pairs only (the physical approach speed when comoving)
+                w = fac_mu * min((dvx * dx + dvy * dy + dvz * dz + hubble_a2 * r2) * rinv, 0.0)
                 vs = ci + c[j] - 3.0 * w
                 vs_max = max(vs_max, vs)
                 Pi = -0.25 * (alpha[i] + alpha[j]) * vs * w / (0.5 * (rho[i] + rho[j]))

@@ -5,8 +5,11 @@ and reads the run as cosmological exactly when `ComovingIntegrationOn` is 1.  Co
 GADGET defaults (kpc, 1e10 Msun, km/s), which yt assumes, so no `unit_base` is needed.
 
 The datasets are declared once in `FIELDS`; `write_snapshot` and `read_snapshot` both walk it.
-Arrays are written as stored (no a- or h-factors are applied); the exponents in the table say
-how a stored value converts to a physical one: physical = stored * a**a_exp * h**h_exp.
+Comoving runs write GADGET's conventions: positions, smoothing lengths, densities comoving (per h),
+`Velocities` = sqrt(a) dx/dt = p / a^(3/2) (the header's `VelocityConvention`), `InternalEnergy`
+physical, `Entropy` physical, `Pressure` comoving (P_c = a^(3 gamma) P); every dataset carries
+`a_scaling` and `h_scaling`: physical = stored * a**a_scaling * h**h_scaling.  The reader returns
+the stored values (ics/file.py converts them for a run).
 """
 from __future__ import annotations
 
@@ -49,24 +52,34 @@ def _wrapped_positions(parts, idx, ctx):
 
 
 def _internal_energy(parts, idx, ctx):
-    """u = A rho_bar^(gamma-1) / (gamma-1) (psph.md; = A rho^(gamma-1)/(gamma-1) when rho_bar = rho)."""
+    """u = A rho_bar^(gamma-1) / (gamma-1) (psph.md; = A rho^(gamma-1)/(gamma-1) when rho_bar = rho),
+    physical: rho_bar = rho_bar_c / a^3."""
     g = ctx["gamma"]
-    return parts.A[idx] * parts.rho_bar[idx] ** (g - 1.0) / (g - 1.0)
+    return parts.A[idx] * (parts.rho_bar[idx] / ctx["a"] ** 3) ** (g - 1.0) / (g - 1.0)
+
+
+def _velocities(parts, idx, ctx):
+    """Comoving: GADGET's sqrt(a) dx/dt = p / a^(3/2) (p = a^2 dx/dt); else v."""
+    return parts.vel[idx] * ctx["a"] ** -1.5 if ctx["comoving"] else parts.vel[idx]
+
+
+VELOCITY_CONVENTION = "sqrt(a) dx/dt"      # GADGET; physical peculiar v = sqrt(a) * stored
 
 
 F8, U8, I4 = np.float64, np.uint64, np.int32
 FIELDS = [
     #     name               attr        derive              dtype units       a_exp h_exp ptypes    required
     Field("Coordinates",     "pos",      _wrapped_positions, F8, (1, 0, 0),   1.0, -1.0, ALL_TYPES, True),
-    Field("Velocities",      "vel",      None,               F8, (0, 0, 1),   0.5, 0.0,  ALL_TYPES, True),
+    Field("Velocities",      "vel",      _velocities,        F8, (0, 0, 1),   0.5, 0.0,  ALL_TYPES, True),
     Field("ParticleIDs",     "ids",      None,               U8, (0, 0, 0),   0.0, 0.0,  ALL_TYPES, True),
     Field("Masses",          "mass",     None,               F8, (0, 1, 0),   0.0, -1.0, ALL_TYPES, True),
     Field("InternalEnergy",  None,       _internal_energy,   F8, (0, 0, 2),   0.0, 0.0,  GAS_ONLY,  False),
     Field("Density",         "rho",      None,               F8, (-3, 1, 0),  -3.0, 2.0, GAS_ONLY,  False),
     Field("SmoothingLength", "h",        None,               F8, (1, 0, 0),   1.0, -1.0, GAS_ONLY,  False),
-    Field("Pressure",        "P_bar",    None,               F8, (-3, 1, 2),  -3.0, 2.0, GAS_ONLY,  False),
-    # A = P / rho^gamma: units M^(1-g) L^(3g-3) V^2, a- and h-exponents depend on gamma
-    Field("Entropy",         "A",        None,               F8, None,        None, None, GAS_ONLY, False),
+    # P_c = a^(3 gamma) P: a_scaling -3 gamma (set per run); A = P / rho^gamma physical: units
+    # M^(1-g) L^(3g-3) V^2, h_scaling 2 - 2 gamma
+    Field("Pressure",        "P_bar",    None,               F8, (-3, 1, 2),  None, 2.0, GAS_ONLY,  False),
+    Field("Entropy",         "A",        None,               F8, None,        0.0,  None, GAS_ONLY, False),
     Field("WeightedDensity", "rho_bar",  None,               F8, (-3, 1, 0),  -3.0, 2.0, GAS_ONLY,  False),
     Field("Alpha",           "alpha",    None,               F8, (0, 0, 0),   0.0, 0.0,  GAS_ONLY,  False),
     Field("TimeBin",         "time_bin", None,               I4, (0, 0, 0),   0.0, 0.0,  GAS_ONLY,  False),
@@ -161,6 +174,7 @@ def _header(parts, *, time, box, dimensions, gamma, scheme, kernel, grav_const, 
         "Omega_Baryon": np.float64(ob),
         "Omega_Radiation": np.float64(orad),
         "ComovingIntegrationOn": np.int32(1 if comoving else 0),
+        "VelocityConvention": np.bytes_((VELOCITY_CONVENTION if comoving else "dx/dt").encode()),
         "GIZMO_version": np.int32(GIZMO_VERSION),
         **{flag: np.int32(0) for flag in FLAGS},
         "Flag_DoublePrecision": np.int32(1),
@@ -200,7 +214,14 @@ def _write(f, parts, head, params, ctx):
             if t not in fld.ptypes:
                 continue
             data = fld.derive(parts, idx, ctx) if fld.derive else getattr(parts, fld.attr)[idx]
-            grp.create_dataset(fld.name, data=np.ascontiguousarray(data, dtype=fld.dtype))
+            ds = grp.create_dataset(fld.name, data=np.ascontiguousarray(data, dtype=fld.dtype))
+            if ctx["comoving"]:
+                g = ctx["gamma"]
+                ds.attrs["a_scaling"] = np.float64(-3.0 * g if fld.a_exp is None else fld.a_exp)
+                ds.attrs["h_scaling"] = np.float64(2.0 - 2.0 * g if fld.h_exp is None
+                                                   else fld.h_exp)
+                if fld.name == "Velocities":
+                    ds.attrs["convention"] = np.bytes_(VELOCITY_CONVENTION.encode())
 
 
 def write_snapshot(path, parts: Particles, *, time, box_size, dimensions, gamma, scheme, kernel,
@@ -210,14 +231,16 @@ def write_snapshot(path, parts: Particles, *, time, box_size, dimensions, gamma,
 
     box_size: the three box sides (0 for unused dimensions of 1D/2D runs); BoxSize gets the
     largest, BoxSizeXYZ all three.  params: flat {"section:key": value} -> /Parameters attributes.
-    time: the scale factor when comoving, else code time.  extra_header: more /Header
+    time: the scale factor when comoving (the store then holds comoving x, p = a^2 dx/dt, rho_c),
+    else code time.  extra_header: more /Header
     attributes (e.g. {"Flag_Cooling": 1}), which override the defaults.
     """
     path = os.fspath(path)
     box = np.asarray(box_size, dtype=np.float64).reshape(-1)
     if box.shape != (3,):
         raise ValueError(f"write_snapshot {path}: box_size must have 3 sides, got {box_size!r}")
-    ctx = {"gamma": float(gamma), "box": box, "periodic": bool(periodic)}
+    ctx = {"gamma": float(gamma), "box": box, "periodic": bool(periodic),
+           "comoving": bool(comoving), "a": float(time) if comoving else 1.0}
     head = _header(parts, time=time, box=box, dimensions=dimensions, gamma=gamma, scheme=scheme,
                    kernel=kernel, grav_const=grav_const, comoving=comoving, cosmology=cosmology,
                    extra_header=extra_header)
