@@ -19,6 +19,7 @@ import numpy as np
 
 def setup(n, fraction, depth):
     from galsph.hydro import Hydro, HydroParams
+    from galsph.coupling import Module
     from galsph.integrator import Integrator
     from galsph.particles import Particles
     m = max(2, int(round(n ** (1.0 / 3.0))))
@@ -36,18 +37,16 @@ def setup(n, fraction, depth):
     dt_big = 0.1 * 2 * 2.25 / m / (2 * c)          # about the Courant step
     dt_small = dt_big / 2 ** depth
 
-    class Blob:
-        """dt_small inside the central sphere."""
+    class Blob(Module):
+        """dt_small inside the central sphere (a module of the galsph.coupling protocol)."""
+        NAME = "blob"
 
-        def timestep(self, parts, state):
-            r = np.linalg.norm(parts.pos - 0.5, axis=1)
+        def timestep(self, ctx, rows):
+            r = np.linalg.norm(ctx.positions(rows) - 0.5, axis=1)
             return np.where(r < radius, dt_small, np.inf)
 
-        def apply(self, parts, active, dt, state):
-            pass
-
     it = Integrator(p, hydro, period, courant=0.1, dt_max=dt_big, dt_min=0.0, t_begin=0.0,
-                    sources=[Blob()])
+                    modules=[Blob()])
     it.start(A=np.full(n, 0.6))
     return it, n, dt_big
 

@@ -57,6 +57,7 @@ from numba import njit, prange
 from . import timestep as ts
 from . import tree as treemod
 from .timestep import DRIFT, ENTROPY, EXTERNAL, GRAVITY, HYDRO, table_value
+from .coupling import StepContext
 from .hydro import Frame, Hydro
 from .particles import FIELDS, Particles
 
@@ -197,9 +198,10 @@ def kinetic_energy_momentum(mass, vel):
 
 class Integrator:
     def __init__(self, parts, hydro: Hydro, period, *, courant, dt_max, dt_min, t_begin,
-                 individual=True, limiter=True, u_min=0.0, sources=(), rebuild_fraction=0.1,
-                 gravity=None, eta_grav=0.025, cosmology=None):
-        """dt_max, dt_min and t_begin are on the timeline (t, or ln a when comoving)."""
+                 individual=True, limiter=True, u_min=0.0, modules=(), rebuild_fraction=0.1,
+                 gravity=None, eta_grav=0.025, cosmology=None, seed=0):
+        """dt_max, dt_min and t_begin are on the timeline (t, or ln a when comoving); modules:
+        physics modules (galsph.coupling protocol); seed: of their keyed random numbers."""
         self.parts = parts
         self.hydro = hydro
         self.period = np.asarray(period, dtype=np.float64)
@@ -209,7 +211,12 @@ class Integrator:
         self.individual = individual
         self.limiter = limiter
         self.u_min = u_min
-        self.sources = list(sources)
+        self.modules = list(modules)
+        self.seed = int(seed)
+        for m in self.modules:                  # the modules' fields join the store
+            for name, f in m.FIELDS.items():    # (on a restart the checkpoint's store has them)
+                if parts is not None:
+                    parts.add_field(name, f.shape, f.dtype)
         self.rebuild_fraction = rebuild_fraction
         self.gravity = gravity              # galsph.gravity.Gravity or None
         self.eta_grav = eta_grav
@@ -270,7 +277,7 @@ class Integrator:
         treemod.refit_hmax(self.tree, p.h)
         if self.hydro.p.viscosity == "cullen-dehnen":
             p.alpha[:] = self.hydro.p.alpha_min
-            self.hydro.alpha_eff[:] = p.alpha
+            p.extra["alpha_eff"][:] = p.alpha
         p.v_sig[:] = 2.0 * p.c
         gas = self.gas
         everyone = np.ones(p.n, np.bool_)
@@ -308,10 +315,12 @@ class Integrator:
             acc = ((p.acc_grav[idx] + p.acc_pm[idx]) / a ** 2 + p.acc[idx] / a ** (3.0 * gam - 2.0)
                    + p.acc_ext[idx])
             dt = np.minimum(dt, self.gravity.timestep(p.ptype[idx], self.eta_grav, acc, a))
-        for src in self.sources:
-            c = src.timestep(p, self)
-            if c is not None:
-                dt = np.minimum(dt, np.asarray(c)[sel])
+        if self.modules:
+            ctx = self._context()
+            for m in self.modules:
+                c = m.timestep(ctx, idx)
+                if c is not None:
+                    dt = np.minimum(dt, c)
         if self.comoving:
             dt = self.cosmology.dx_of_dt(dt, self.t)
         if self.dt_min > 0 and np.any(dt < self.dt_min):
@@ -384,7 +393,7 @@ class Integrator:
         old = p.time_bin[active].astype(np.int64)
         b = self._bins(self._wanted_dt(active), active)
         if self.limiter:
-            b = np.maximum(b, self.hydro.max_ngb_bin[active].astype(np.int64) - ts.LIMITER_DELTA)
+            b = np.maximum(b, p.extra["max_ngb_bin"][active].astype(np.int64) - ts.LIMITER_DELTA)
         b = ts.restrict_growth(b, old, self.ti)
         if not self.individual:
             b[:] = b.max()
@@ -424,7 +433,7 @@ class Integrator:
         wake = np.zeros(p.n, np.bool_)
         # only active particles with an inactive neighbour too far above them need the walk
         # (the force pass found each one's smallest inactive-neighbour bin)
-        sources = active & (p.time_bin - ts.LIMITER_DELTA > self.hydro.min_inactive_bin)
+        sources = active & (p.time_bin - ts.LIMITER_DELTA > p.extra["min_inactive_bin"])
         if not np.any(sources):
             return wake
         ts.flag_wakeups(*treemod.walk_args(self.tree, sources), p.pos, p.h, p.time_bin,
@@ -539,6 +548,8 @@ class Integrator:
         self.updates += n_active
         self.last = {"n_active": n_active, "bins": bins_active, "woken": n_woken}
         self.check_state(kicked)
+        if self.modules:
+            self._apply_events(ia)
         return dt
 
     def _forces(self, active, active_gas, step_dt, density=True):
@@ -557,9 +568,62 @@ class Integrator:
         p.acc[ia[p.ptype[ia] != 0]] = 0.0       # collisionless: no hydro part
         self._gravity(active)
         p.acc_ext[ia] = 0.0
-        for src in self.sources:
-            src.apply(p, active, step_dt, self)
+        if self.modules:
+            ctx = self._context(step_dt)
+            for m in self.modules:
+                m.rates(ctx, ia)
+            g = ia[p.ptype[ia] == 0]
+            if np.any(ctx.du_dt[g]):            # physical du/dt -> (dA/dt)_c (hydro/__init__.py)
+                du_c = ctx.du_dt[g] * self.a ** (0.5 * (9.0 * self.gamma - 7.0))
+                p.dAdt[g] += self.hydro.entropy_rate(p, g, du_c)
         return ia
+
+    def _context(self, step_dt=None):
+        """The modules' view of the step now (galsph.coupling.StepContext)."""
+        p = self.parts
+        if getattr(self, "_du_dt", None) is None or self._du_dt.shape[0] != p.n:
+            self._du_dt = np.zeros(p.n)
+        self._du_dt[:] = 0.0
+        return StepContext(p, t=self.t, time=self._physical_now(), a=self.a,
+                           H=float(self.cosmology.H(self.t)) if self.comoving else 0.0,
+                           step=self.step_count, seed=self.seed, gamma=self.gamma,
+                           dt=np.zeros(p.n) if step_dt is None else step_dt,
+                           acc_ext=p.acc_ext, du_dt=self._du_dt, period=self.period)
+
+    def _physical_now(self):
+        """Physical time since the start of the run (t itself in physical time)."""
+        if not self.comoving:
+            return self.t
+        return float(self.cosmology.time(self.t))
+
+    def _apply_events(self, ia):
+        """The modules' events of the particles that just completed a step; a change of the
+        store's size re-sorts it and rebuilds the tree."""
+        p = self.parts
+        ctx = self._context()
+        for m in self.modules:
+            m.events(ctx, ia)
+        for rows, dv in ctx.kicks:              # p = a v_pec, after the opening kick
+            p.vel[rows] += self.a * dv
+            p.vel_full[rows] += self.a * dv
+        for rows, ptype in ctx.conversions:
+            p.ptype[rows] = ptype
+        if not (ctx.spawns or ctx.removals):
+            return
+        for rows, mass, ptype, fields in ctx.spawns:    # copies of the parents' whole state
+            child = Particles(**{k: getattr(p, k)[rows].copy() for k in FIELDS},
+                              extra={k: v[rows].copy() for k, v in p.extra.items()})
+            p.mass[rows] -= mass
+            child.mass[:] = mass
+            child.ptype[:] = ptype
+            child.ids[:] = p.new_ids(len(rows))
+            for k, v in fields.items():
+                child.extra[k][:] = v
+            p.append(child)
+        if ctx.removals:
+            p.remove(np.concatenate(ctx.removals))
+        self._sort_and_build()
+        self.active_since_build = 0
 
     def _gravity(self, active):
         """Self-gravity of the active particles: short range (tree) and long range (PM)."""
@@ -586,9 +650,7 @@ class Integrator:
                 x = p.pos[:, k]
                 np.mod(x, L, out=x)
                 x[x >= L] -= L
-        order = treemod.sort_order(p.pos, self.period)
-        p.reorder(order)
-        self.hydro.reorder(order)
+        p.reorder(treemod.sort_order(p.pos, self.period))
         self.tree = treemod.build(p.pos, p.h, self.period)
 
     # -- checkpoints ---------------------------------------------------------------------------
@@ -599,15 +661,14 @@ class Integrator:
         p = self.parts
         arrays = {f"particles/{k}": v for k, v in p.arrays().items()}
         arrays |= {f"extra/{k}": v for k, v in p.extra.items()}
-        arrays |= {f"hydro/{k}": v for k, v in self.hydro.state().items()}
         if self.tree is not None:
             arrays |= {f"tree/{k}": v for k, v in self.tree._asdict().items()}
-        for n, src in enumerate(self.sources):
-            if hasattr(src, "state"):
-                arrays |= {f"source{n}/{k}": v for k, v in src.state().items()}
+        for m in self.modules:
+            arrays |= {f"module/{m.NAME}/{k}": v for k, v in m.state().items()}
         tl = self.timeline
         scalars = {"t": self.t, "ti": int(self.ti), "step_count": self.step_count,
                    "updates": self.updates, "active_since_build": self.active_since_build,
+                   "next_id": int(p.next_id),
                    "segment": None if tl is None else [tl.t_begin, tl.t_end]}
         return arrays, scalars
 
@@ -618,13 +679,12 @@ class Integrator:
             return {k[len(pre):]: np.ascontiguousarray(v) for k, v in arrays.items()
                     if k.startswith(pre)}
         fields = group("particles")
-        self.parts = Particles(**{k: fields[k] for k in FIELDS}, extra=group("extra"))
-        self.hydro.restore(group("hydro"))
+        self.parts = Particles(**{k: fields[k] for k in FIELDS}, extra=group("extra"),
+                               next_id=int(scalars.get("next_id", 0)))
         tree = group("tree")
         self.tree = treemod.Tree(**tree) if tree else None
-        for n, src in enumerate(self.sources):
-            if hasattr(src, "restore"):
-                src.restore(group(f"source{n}"))
+        for m in self.modules:
+            m.restore(group(f"module/{m.NAME}"))
         self.t = scalars["t"]
         self.ti = int(scalars["ti"])
         self.step_count = scalars["step_count"]
@@ -671,6 +731,8 @@ class Integrator:
         eth = self.hydro.thermal_energy(p) / self._u_factor()
         epot = 0.0 if self.gravity is None else \
             self.gravity.potential_energy(p, self.tree, self.a) / a
-        epot += sum(src.potential_energy(p) for src in self.sources
-                    if hasattr(src, "potential_energy"))
+        if self.modules:
+            ctx = self._context()
+            epot += sum(m.potential_energy(ctx) for m in self.modules
+                        if hasattr(m, "potential_energy"))
         return ekin, eth, epot, mom

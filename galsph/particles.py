@@ -1,12 +1,16 @@
 """Struct-of-arrays particle store (DESIGN §2).
 
-All particles of a run live in one `Particles` object: contiguous float64 arrays, one per
-quantity, with gas (ptype 0) first.  Vectors are always (N, 3); in 1D/2D runs the unused
-coordinates are zero.  `h` is the kernel *support radius* H (W = 0 for r >= H).
+All particles of a run live in one `Particles` object: contiguous arrays, one per quantity.
+Vectors are always (N, 3); in 1D/2D runs the unused coordinates are zero.  `h` is the kernel
+*support radius* H (W = 0 for r >= H).  The core fields are `FIELDS`; every other per-particle
+array (the hydro scheme's state between passes, the physics modules' fields) lives in `extra`,
+registered with `add_field`, so that the Morton re-sort, the checkpoint, `append` and `remove`
+walk one store.  New particles take ids from `next_id` (kept in checkpoints; ids are never
+reused).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -76,7 +80,8 @@ class Particles:
     A_full: np.ndarray
     time_bin: np.ndarray
     ti_begin: np.ndarray
-    extra: dict = field(default_factory=dict)   # physics-module fields, same length
+    extra: dict = field(default_factory=dict)   # scheme state and module fields, same length
+    next_id: int = 0                            # the id of the next new particle (0: unset)
 
     @classmethod
     def empty(cls, n: int) -> "Particles":
@@ -102,14 +107,54 @@ class Particles:
         return self.pos.shape[0]
 
     def arrays(self) -> dict:
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "extra"}
+        """The core arrays {name: array} (FIELDS order)."""
+        return {name: getattr(self, name) for name in FIELDS}
+
+    def add_field(self, name, shape=(), dtype=np.float64) -> np.ndarray:
+        """The extra array `name` (zeros of (n,) + shape when it is new)."""
+        arr = self.extra.get(name)
+        if arr is None or arr.shape != (self.n,) + tuple(shape):
+            arr = self.extra[name] = np.zeros((self.n,) + tuple(shape), dtype=dtype)
+        return arr
+
+    def _apply(self, f) -> None:
+        """Replace every array (core and extra) by f(array)."""
+        for name in FIELDS:
+            setattr(self, name, f(getattr(self, name)))
+        for name, arr in self.extra.items():
+            self.extra[name] = f(arr)
 
     def reorder(self, order: np.ndarray) -> None:
-        """Permute every array in place by `order` (a stable sort index)."""
-        for name, arr in self.arrays().items():
-            setattr(self, name, np.take(arr, order, axis=0))
-        for name, arr in self.extra.items():
-            self.extra[name] = np.take(arr, order, axis=0)
+        """Permute every array by `order` (a stable sort index)."""
+        self._apply(lambda a: np.take(a, order, axis=0))
+
+    def remove(self, rows) -> None:
+        """Drop the particles at rows (index array or mask); the others keep every field."""
+        keep = np.ones(self.n, np.bool_)
+        keep[rows] = False
+        self._apply(lambda a: a[keep])
+
+    def new_ids(self, count: int) -> np.ndarray:
+        """count fresh ids from next_id (set to max(ids) + 1 the first time)."""
+        if self.next_id <= 0:
+            self.next_id = int(self.ids.max()) + 1 if self.n else 1
+        out = np.arange(self.next_id, self.next_id + count, dtype=np.int64)
+        self.next_id += count
+        return out
+
+    def append(self, new: "Particles") -> None:
+        """Add the particles of `new` at the end; an extra field one side lacks is zero there.
+        The state of the particles already here (predicted or not) is kept as it is."""
+        for name in set(new.extra) - set(self.extra):
+            arr = new.extra[name]
+            self.extra[name] = np.zeros((self.n,) + arr.shape[1:], arr.dtype)
+        for name in set(self.extra) - set(new.extra):
+            arr = self.extra[name]
+            new.extra[name] = np.zeros((new.n,) + arr.shape[1:], arr.dtype)
+        for name in FIELDS:
+            setattr(self, name, np.concatenate([getattr(self, name), getattr(new, name)]))
+        for name in self.extra:
+            self.extra[name] = np.concatenate([self.extra[name], new.extra[name]])
 
     @staticmethod
     def concatenate(parts: list["Particles"]) -> "Particles":

@@ -40,7 +40,7 @@ class Setup:
     box: np.ndarray
     parts: object = None     # from build_ics (not on --restart)
     thermal: dict = None     # {"u": array} or {"A": array}
-    sources: dict = None     # physics section name -> source term (galsph.physics.MODULES)
+    modules: dict = None     # physics section name -> module (galsph.physics.MODULES)
     u_min: float = 0.0       # the energy floor: [hydro] min_u or min_temperature, the larger
     cosmology: object = None  # physics.cosmology.Comoving, or None (physical time)
     span: tuple = (0.0, 1.0)  # the timeline [begin, end]: t, or ln a when comoving
@@ -110,7 +110,7 @@ def configure(rundir: Path, overrides: dict | None = None, raw: dict | None = No
     except ValueError as exc:
         raise ConfigError(f"{cfile}: [cosmology] {exc}") from None
     s.span, s.outputs = timeline(cfg, raw, s.cosmology)
-    s.sources = make_sources(cfg, dim, box, s)
+    s.modules = make_modules(cfg, dim, box, s)
     return s
 
 
@@ -170,20 +170,22 @@ def timeline(cfg, raw, cosmo) -> tuple[tuple, list]:
     return span, sorted(t for t in times if t > t0)
 
 
-def make_sources(cfg, dim, box, s) -> dict:
-    """The configured physics modules: {section name: source term}.  A factory rejects values
-    that only fail together (ValueError "key = value: must be ..."), reported as [section]."""
+def make_modules(cfg, dim, box, s) -> dict:
+    """The configured physics modules: {section name: module} (galsph.coupling protocol).  A
+    module's from_config rejects values that only fail together (ValueError "key = value: must
+    be ..."), reported as [section]."""
     from galsph.physics import MODULES      # registry read by the run layer only (DESIGN §1)
-    ctx = {"dim": dim, "box": box, "G_physical": units.G_CODE, "periodic": bool(s.period.any()),
-           "comoving": s.cosmology is not None, "t_begin": s.span[0], "t_end": s.span[1]}
+    setup = {"dim": dim, "box": box, "G_physical": units.G_CODE,
+             "periodic": bool(s.period.any()), "comoving": s.cosmology is not None,
+             "t_begin": s.span[0], "t_end": s.span[1]}
     out = {}
-    for name, factory in MODULES.items():
+    for name, module in MODULES.items():
         try:
-            src = factory(cfg.section(name), ctx)
+            m = module.from_config(cfg.section(name), setup)
         except ValueError as exc:
             raise ConfigError(f"{cfg.file}: [{name}] {exc}") from None
-        if src is not None:
-            out[name] = src
+        if m is not None:
+            out[name] = m
     return out
 
 
@@ -213,7 +215,7 @@ def build_ics(s: Setup, rundir: Path) -> None:
     ctx = {"dim": dim, "box": s.box, "gamma": s.hydro_params.gamma, "n_ngb": s.hydro_params.n_ngb,
            "seed": sim["seed"], "rundir": Path(rundir), "periodic": sim["periodic"],
            "period": s.period, "scheme": s.hydro_params.scheme,
-           "potential": s.sources.get("potential"), "comoving": s.cosmology is not None}
+           "potential": s.modules.get("potential"), "comoving": s.cosmology is not None}
     if s.cosmology is not None:
         c = cfg.section("cosmology")
         ctx |= {"a_begin": s.cosmology.a_begin, "Omega0": c["Omega0"],
@@ -336,20 +338,21 @@ def write_run_snapshot(path, s: Setup, integ: Integrator, extra_header=None) -> 
                    dimensions=s.hydro_params.dim, gamma=s.hydro_params.gamma,
                    scheme=s.hydro_params.scheme, kernel=s.hydro_params.kernel, params=params,
                    periodic=cfg.simulation["periodic"], grav_const=grav_const(s),
-                   comoving=comoving, cosmology=cosmo, extra_header=extra_header)
+                   comoving=comoving, cosmology=cosmo, extra_header=extra_header,
+                   module_fields=[(k, f) for m in s.modules.values() for k, f in m.FIELDS.items()])
 
 
 def make_integrator(s: Setup, gravity=None) -> Integrator:
     """The integrator of a validated set-up (`galsph run`, `galsph ics`, bench/): its scheme,
-    timestep settings, gravity (built by the caller: it needs the run's PM mesh), source terms
-    and cosmology."""
+    timestep settings, gravity (built by the caller: it needs the run's PM mesh), physics
+    modules and cosmology."""
     tm = s.config.time
     t0, t1 = s.span
     return Integrator(s.parts, Hydro(s.hydro_params, s.period), s.period, courant=tm["courant"],
                       dt_max=tm["dt_max"] or (t1 - t0), dt_min=tm["dt_min"], t_begin=t0,
                       individual=tm["individual"], limiter=tm["limiter"], u_min=s.u_min,
-                      gravity=gravity, eta_grav=tm["eta_grav"], sources=list(s.sources.values()),
-                      cosmology=s.cosmology)
+                      gravity=gravity, eta_grav=tm["eta_grav"], modules=list(s.modules.values()),
+                      cosmology=s.cosmology, seed=s.config.simulation["seed"])
 
 
 @dataclass

@@ -131,6 +131,25 @@ def _displaced(q_box, z_i, z_c, L, H0):
     return pos, vel, zeldovich.density(q, z_i, z_c, L)
 
 
+def _lagrangian(kind, n_side, L):
+    """The gas's Lagrangian points: a cubic lattice of n_side^3 or a glass at that spacing."""
+    if kind == "glass":
+        from .glass import tiled
+        return tiled(np.zeros(3), np.full(3, L), L / n_side, 3)[0]
+    return lattice(np.zeros(3), np.full(3, L), [n_side] * 3, "cubic")
+
+
+def _with_dark_matter(gas, u, pos, vel, mass):
+    """gas + collisionless particles at pos with vel and mass (ids after the gas's);
+    extra["u"] is the gas's u, 0 for the dark matter."""
+    n = len(pos)
+    dm = Particles.gas(pos, vel, np.full(n, mass), ids=np.arange(gas.n + 1, gas.n + n + 1))
+    dm.ptype[:] = DM
+    parts = Particles.concatenate([gas, dm])
+    parts.extra["u"] = np.concatenate([u, np.zeros(n)])
+    return parts
+
+
 def make_zeldovich_pancake(params, ctx) -> Particles:
     """Gas (ptype 0, ids 1..N) and dark matter (ptype 1, ids N+1..2N) of the pancake at
     z_i = 1/a_begin - 1: comoving positions, peculiar velocities (km/s), masses from
@@ -142,11 +161,7 @@ def make_zeldovich_pancake(params, ctx) -> Particles:
     G = float(ctx["G"]) or G_CODE              # [gravity] G = 0: the physical value
     check_count(float(n_side) ** 3 * (2 if params["dark_matter"] else 1))
     spacing = L / n_side
-    if params["lattice"] == "glass":
-        from .glass import tiled
-        q_gas, _ = tiled(np.zeros(3), np.full(3, L), spacing, 3)
-    else:
-        q_gas = lattice(np.zeros(3), np.full(3, L), [n_side] * 3, "cubic")
+    q_gas = _lagrangian(params["lattice"], n_side, L)
     n_gas = len(q_gas)
     rho_crit = critical_density(H0, G)
     volume = L ** 3
@@ -161,13 +176,7 @@ def make_zeldovich_pancake(params, ctx) -> Particles:
         return gas
     q_dm = np.mod(lattice(np.zeros(3), np.full(3, L), [n_side] * 3, "cubic") + 0.5 * spacing, L)
     pos, vel, _ = _displaced(q_dm, z_i, z_c, L, H0)
-    n_dm = len(q_dm)
-    dm = Particles.gas(pos, vel, np.full(n_dm, (om - ob) * rho_crit * volume / n_dm),
-                       ids=np.arange(n_gas + 1, n_gas + n_dm + 1))
-    dm.ptype[:] = DM
-    parts = Particles.concatenate([gas, dm])
-    parts.extra["u"] = np.concatenate([u, np.zeros(n_dm)])
-    return parts
+    return _with_dark_matter(gas, u, pos, vel, (om - ob) * rho_crit * volume / len(q_dm))
 
 
 def make_cosmic_mean(params, ctx) -> Particles:
@@ -191,11 +200,7 @@ def make_cosmic_mean(params, ctx) -> Particles:
     check_count(float(n_side) ** 3 * (2 if params["dark_matter"] else 1))
     rho_crit = critical_density(float(ctx["H0"]), float(ctx["G"]) or G_CODE)
     spacing = L / n_side
-    if params["lattice"] == "glass":
-        from .glass import tiled
-        pos, _ = tiled(np.zeros(3), np.full(3, L), spacing, 3)
-    else:
-        pos = lattice(np.zeros(3), np.full(3, L), [n_side] * 3, "cubic")
+    pos = _lagrangian(params["lattice"], n_side, L)
     n = len(pos)
     h = np.full(n, support_radius(n / L ** 3, ctx["n_ngb"], 3))
     gas = Particles.gas(pos, np.zeros((n, 3)), np.full(n, ob * rho_crit * L ** 3 / n), h=h)
@@ -205,10 +210,4 @@ def make_cosmic_mean(params, ctx) -> Particles:
         gas.extra["u"] = u
         return gas
     q = np.mod(lattice(np.zeros(3), np.full(3, L), [n_side] * 3, "cubic") + 0.5 * spacing, L)
-    dm = Particles.gas(q, np.zeros_like(q), np.full(len(q), (om - ob) * rho_crit * L ** 3
-                                                    / len(q)),
-                       ids=np.arange(n + 1, n + len(q) + 1))
-    dm.ptype[:] = DM
-    parts = Particles.concatenate([gas, dm])
-    parts.extra["u"] = np.concatenate([u, np.zeros(len(q))])
-    return parts
+    return _with_dark_matter(gas, u, q, np.zeros_like(q), (om - ob) * rho_crit * L ** 3 / len(q))

@@ -53,9 +53,7 @@ def relax(pos, box, dim, kernel=None, n_ngb=None, eta=0.5, max_iter=600, tol=2e-
     for _ in range(max_iter):
         for k in range(dim):
             np.mod(parts.pos[:, k], box[k], out=parts.pos[:, k])
-        order = treemod.sort_order(parts.pos, period)
-        parts.reorder(order)
-        hydro.reorder(order)
+        parts.reorder(treemod.sort_order(parts.pos, period))
         tree = treemod.build(parts.pos, parts.h, period)
         hydro.density(parts, tree, everyone)
         scatter = float(np.std(parts.rho) / np.mean(parts.rho))

@@ -1,10 +1,10 @@
 """Static external potentials (`[potential]`, its keys in SCHEMA): a softened point mass and a
 Hernquist halo.
 
-A source term (DESIGN §3): `apply` adds g(x) = -grad Phi to the accelerations of the active
-particles (every type), `timestep` limits dt to `timestep_fraction` of the local orbital time
-2 pi sqrt(r/|g|) (SWIFT's `timestep_mult`), `potential_energy` is sum m Phi for energy.csv, and
-`circular_velocity` serves disk initial conditions.
+A module of the galsph.coupling protocol: `rates` adds g(x) = -grad Phi to the external
+accelerations of the rows (every type), `timestep` limits dt to `timestep_fraction` of the local
+orbital time 2 pi sqrt(r/|g|) (SWIFT's `timestep_mult`), `potential_energy` is sum m Phi for
+energy.csv, and `circular_velocity` serves disk initial conditions.
 """
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit, prange
 
 from galsph.config import Key
+from galsph.coupling import Module
 
 NAME = "potential"
 SCHEMA = {
@@ -52,7 +53,7 @@ def _field(pos, idx, centre, kind, GM, eps, a, acc, phi):
         acc[i, 2] += f * dz
 
 
-class ExternalPotential:
+class ExternalPotential(Module):
     def __init__(self, kind, GM, centre, softening=0.0, a=1.0, timestep_fraction=0.01):
         self.kind = {"point_mass": POINT_MASS, "hernquist": HERNQUIST}[kind]
         self.GM = float(GM)
@@ -76,41 +77,43 @@ class ExternalPotential:
             return np.sqrt(self.GM * r ** 2 / (r ** 2 + self.eps ** 2) ** 1.5)
         return np.sqrt(self.GM * r) / (r + self.a)
 
-    # -- SourceTerm ------------------------------------------------------------------------------
-    def timestep(self, parts, state):
+    # -- galsph.coupling protocol ----------------------------------------------------------------
+    NAME, SCHEMA, FIELDS = NAME, SCHEMA, {}
+
+    @classmethod
+    def from_config(cls, section, setup):
+        """The configured potential, or None for type = "none"."""
+        if section["type"] == "none":
+            return None
+        if setup.get("comoving"):
+            raise ValueError(f"type = \"{section['type']}\": a static potential needs a run in "
+                             "physical time ([cosmology] on = false)")
+        if section["centre"] and len(section["centre"]) != setup["dim"]:
+            raise ValueError(f"centre = {section['centre']}: must have one entry per dimension "
+                             f"(dimensions = {setup['dim']})")
+        centre = np.zeros(3)
+        if section["centre"]:
+            centre[:len(section["centre"])] = section["centre"]
+        else:
+            centre[:] = 0.5 * np.asarray(setup["box"])
+        G = section["G"] or setup["G_physical"]
+        return cls(section["type"], G * section["M"], centre, section["softening"], section["a"],
+                   section["timestep_fraction"])
+
+    def timestep(self, ctx, rows):
         """dt = fraction * 2 pi sqrt(r_s / |g|), r_s = sqrt(r^2 + eps^2) (orbital period)."""
-        g, _ = self.field(parts.pos)
-        r = np.sqrt(np.sum((parts.pos - self.centre) ** 2, axis=1) + self.eps ** 2)
+        pos = ctx.positions(rows)
+        g, _ = self.field(pos)
+        r = np.sqrt(np.sum((pos - self.centre) ** 2, axis=1) + self.eps ** 2)
         with np.errstate(divide="ignore"):
             return self.fraction * 2.0 * np.pi * np.sqrt(r / np.linalg.norm(g, axis=1))
 
-    def apply(self, parts, active, dt, state):
-        """acc_ext += g(x) for the active particles."""
-        idx = np.flatnonzero(active) if active.dtype == np.bool_ else active
-        phi = np.zeros(parts.n)
-        _field(parts.pos, np.ascontiguousarray(idx, dtype=np.int64), self.centre, self.kind,
-               self.GM, self.eps, self.a, parts.acc_ext, phi)
+    def rates(self, ctx, rows):
+        """acc_ext += g(x) of the rows."""
+        g, _ = self.field(ctx.positions(rows))
+        ctx.acc_ext[rows] += g
 
-    def potential_energy(self, parts):
-        """sum_i m_i Phi(x_i)."""
-        return float(np.sum(parts.mass * self.field(parts.pos)[1]))
-
-
-def from_config(section, ctx):
-    """The configured potential, or None for type = "none"."""
-    if section["type"] == "none":
-        return None
-    if ctx.get("comoving"):
-        raise ValueError(f"type = \"{section['type']}\": a static potential needs a run in "
-                         "physical time ([cosmology] on = false)")
-    if section["centre"] and len(section["centre"]) != ctx["dim"]:
-        raise ValueError(f"centre = {section['centre']}: must have one entry per dimension "
-                         f"(dimensions = {ctx['dim']})")
-    centre = np.zeros(3)
-    if section["centre"]:
-        centre[:len(section["centre"])] = section["centre"]
-    else:
-        centre[:] = 0.5 * np.asarray(ctx["box"])
-    G = section["G"] or ctx["G_physical"]
-    return ExternalPotential(section["type"], G * section["M"], centre, section["softening"],
-                             section["a"], section["timestep_fraction"])
+    def potential_energy(self, ctx):
+        """sum_i m_i Phi(x_i) over every particle."""
+        rows = np.arange(ctx.n)
+        return float(np.sum(ctx.mass(rows) * self.field(ctx.positions(rows))[1]))

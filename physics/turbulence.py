@@ -1,4 +1,4 @@
-"""Driven turbulence (`[turbulence]`, keys in galsph.config): a solenoidal Ornstein-Uhlenbeck
+"""Driven turbulence (`[turbulence]`, its keys in SCHEMA): a solenoidal Ornstein-Uhlenbeck
 acceleration field in a periodic box (Eswaran & Pope 1988; Bauer & Springel 2012; Price &
 Federrath 2010).
 
@@ -10,6 +10,8 @@ sigma chosen so that each Cartesian component of the field has rms `acceleration
 time average; rms |a| = sqrt(3) acceleration).  The amplitudes change at
 the update times m dt_u only, from a generator keyed on (seed, m), so the field does not depend
 on how the particles are stepped; the amplitudes are part of the checkpoint (state/restore).
+A module of the galsph.coupling protocol: `rates` adds the field to the gas rows' external
+accelerations.
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ import numpy as np
 from numba import njit, prange
 
 from galsph.config import Key
+from galsph.coupling import Module
 
 NAME = "turbulence"
 SCHEMA = {
@@ -68,7 +71,7 @@ def wavevectors(k_min, k_max):
     return n[(k >= k_min) & (k <= k_max) & half].astype(np.float64)
 
 
-class Driving:
+class Driving(Module):
     def __init__(self, L, acceleration, k_min=1.0, k_max=3.0, t_corr=1.0, dt_update=0.01,
                  seed=1, t_begin=0.0):
         self.L = float(L)
@@ -102,18 +105,41 @@ class Driving:
             self.m += 1
             self.amp = self._kick(self.amp, self.m)
 
-    # -- SourceTerm ------------------------------------------------------------------------------
-    def timestep(self, parts, state):
-        return None
+    # -- galsph.coupling protocol ----------------------------------------------------------------
+    NAME, SCHEMA, FIELDS = NAME, SCHEMA, {}
 
-    def apply(self, parts, active, dt, state):
-        """acc_ext += a(x, t) for the active gas particles."""
-        self.advance(state.t)
-        idx = np.flatnonzero(active) if active.dtype == np.bool_ else np.asarray(active)
-        idx = idx[parts.ptype[idx] == 0]
-        _field(parts.pos, np.ascontiguousarray(idx, dtype=np.int64), self.kvec,
+    @classmethod
+    def from_config(cls, section, setup):
+        if not section["on"]:
+            return None
+        box = np.asarray(setup["box"])
+        if not (setup["dim"] == 3 and setup["periodic"] and np.all(box == box[0])):
+            raise ValueError("on = true: needs a periodic cube in 3D ([simulation] dimensions = "
+                             "3, periodic = true, equal box_size)")
+        if setup.get("comoving"):
+            raise ValueError("on = true: driving needs a run in physical time ([cosmology] on "
+                             "= false)")
+        if section["k_max"] < section["k_min"]:
+            raise ValueError(f"k_max = {section['k_max']:g}: must be >= k_min")
+        span = setup.get("t_end", 0.0) - setup.get("t_begin", 0.0)
+        if span / section["dt_update"] > MAX_UPDATES:
+            raise ValueError(f"dt_update = {section['dt_update']:g}: gives "
+                             f"{span / section['dt_update']:.3g} field updates in [t_begin, "
+                             f"t_end]; must be >= (t_end - t_begin) / {MAX_UPDATES} = "
+                             f"{span / MAX_UPDATES:.3g}")
+        return cls(float(box.max()), section["acceleration"], section["k_min"], section["k_max"],
+                   section["t_corr"], section["dt_update"], section["seed"],
+                   setup.get("t_begin", 0.0))
+
+    def rates(self, ctx, rows):
+        """acc_ext += a(x, t) of the gas rows."""
+        self.advance(ctx.time)
+        rows = rows[ctx.ptype(rows) == 0]
+        acc = np.zeros((len(rows), 3))
+        _field(ctx.positions(rows), np.arange(len(rows), dtype=np.int64), self.kvec,
                np.ascontiguousarray(self.amp.real), np.ascontiguousarray(self.amp.imag), self.L,
-               parts.acc_ext)
+               acc)
+        ctx.acc_ext[rows] += acc
 
     def state(self) -> dict:
         return {"amp_re": self.amp.real.copy(), "amp_im": self.amp.imag.copy(),
@@ -125,25 +151,3 @@ class Driving:
 
 
 MAX_UPDATES = 10 ** 7     # field updates per run (each draws and projects every mode)
-
-
-def from_config(section, ctx):
-    if not section["on"]:
-        return None
-    box = np.asarray(ctx["box"])
-    if not (ctx["dim"] == 3 and ctx["periodic"] and np.all(box == box[0])):
-        raise ValueError("on = true: needs a periodic cube in 3D ([simulation] dimensions = 3, "
-                         "periodic = true, equal box_size)")
-    if ctx.get("comoving"):
-        raise ValueError("on = true: driving needs a run in physical time ([cosmology] on = "
-                         "false)")
-    if section["k_max"] < section["k_min"]:
-        raise ValueError(f"k_max = {section['k_max']:g}: must be >= k_min")
-    span = ctx.get("t_end", 0.0) - ctx.get("t_begin", 0.0)
-    if span / section["dt_update"] > MAX_UPDATES:
-        raise ValueError(f"dt_update = {section['dt_update']:g}: gives "
-                         f"{span / section['dt_update']:.3g} field updates in [t_begin, t_end]; "
-                         f"must be >= (t_end - t_begin) / {MAX_UPDATES} = {span / MAX_UPDATES:.3g}")
-    return Driving(float(box.max()), section["acceleration"], section["k_min"],
-                   section["k_max"], section["t_corr"], section["dt_update"], section["seed"],
-                   ctx.get("t_begin", 0.0))

@@ -78,7 +78,7 @@ MUTANTS = {
         "galsph/hydro/psph.py", "f = math.exp(min(max(-div_v[i] * dt, -2.0), 2.0))",
         "f = math.exp(min(max(div_v[i] * dt, -2.0), 2.0))", (H,)),
     "grad-h term kept at h_min": Mutant(
-        "galsph/hydro/__init__.py", "self.F[active & (parts.h <= p.h_min)] = 0.0", "pass",
+        "galsph/hydro/__init__.py", "s.F[active & (parts.h <= p.h_min)] = 0.0", "pass",
         (L,)),
     "CD10 decay twice as slow": Mutant(
         "galsph/hydro/viscosity.py", "math.exp(-2.0 * decay_length * vs * dt[i] / H)",

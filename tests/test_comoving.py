@@ -149,14 +149,14 @@ def test_pair_speed_is_physical_with_the_hubble_flow(scheme):
         c = p.c[ins]
         if eps < a * a * H:
             np.testing.assert_allclose(p.v_sig[ins], 2 * c, rtol=1e-10)
-            assert np.all(hy.du_visc == 0.0)          # no pair approaches anywhere
+            assert np.all(p.extra["du_visc"] == 0.0)          # no pair approaches anywhere
             continue
         d = np.linalg.norm(p.pos[ins][:, None, :] - p.pos[None, :, :], axis=-1)
         reach = (d < np.maximum(p.h[ins][:, None], p.h[None, :])) & (d > 0)
         r_max = np.where(reach, d, 0.0).max(axis=1)
         expect = 2 * c + 3 * fac_mu * (eps - a * a * H) * r_max
         np.testing.assert_allclose(p.v_sig[ins], expect, rtol=1e-6)
-        assert np.all(hy.du_visc[ins] > 0)
+        assert np.all(p.extra["du_visc"][ins] > 0)
 
 
 def test_pancake_grows_as_linear_theory():

@@ -79,7 +79,7 @@ def test_user_h_max_is_a_cap():
     p, t, hy = _state(pos, np.full(500, 1e-3), 1.0, np.zeros(3), h_max=0.2)
     capped = p.h >= 0.2 * (1 - 1e-12)
     assert capped.any() and np.all(p.h <= 0.2)
-    assert np.all(hy.F[capped] == 0.0)
+    assert np.all(p.extra["F"][capped] == 0.0)
 
 
 @pytest.mark.parametrize("scheme", list(SCHEMES))
@@ -93,7 +93,7 @@ def test_grad_h_factor_is_the_derivative_of_y_along_the_h_constraint(scheme):
     p, t, hy = _state(rng.random((n, 3)), rng.uniform(0.5, 5.0, n) / n,
                       10 ** rng.uniform(0, 2, n), period, scheme=scheme, thermal="A",
                       h_tolerance=1e-12)
-    h0, pos0, F = p.h.copy(), p.pos.copy(), hy.F.copy()
+    h0, pos0, F = p.h.copy(), p.pos.copy(), p.extra["F"].copy()
     k, eps = 17, 1e-5 * p.h[17]
     everyone = np.ones(n, bool)
     fixed, solved = [], []
@@ -103,9 +103,9 @@ def test_grad_h_factor_is_the_derivative_of_y_along_the_h_constraint(scheme):
         p.h[:] = h0
         tree.refit(t, p.pos, p.h)
         hy.density(p, t, everyone, iterate_h=False)
-        fixed.append((hy.sums.y.copy(), hy.sums.n.copy()))
+        fixed.append((p.extra["y"].copy(), p.extra["number"].copy()))
         hy.density(p, t, everyone)
-        solved.append(hy.sums.y.copy())
+        solved.append(p.extra["y"].copy())
     dy_H = fixed[0][0] - fixed[1][0]
     dn_H = fixed[0][1] - fixed[1][1]
     reached = np.abs(dn_H) > 0.05 * np.max(np.abs(dn_H))
@@ -113,7 +113,7 @@ def test_grad_h_factor_is_the_derivative_of_y_along_the_h_constraint(scheme):
     assert reached.sum() > 10
     F_fd = (dy_H - (solved[0] - solved[1]))[reached] / dn_H[reached]
     np.testing.assert_allclose(F[reached], F_fd, rtol=1e-5)
-    assert np.max(np.abs(F[reached])) > 0.05 * np.mean(hy.x_density)   # F is not negligible
+    assert np.max(np.abs(F[reached])) > 0.05 * np.mean(p.extra["x_density"])   # F is not negligible
 
 
 @pytest.mark.parametrize("scheme", list(SCHEMES))
@@ -167,8 +167,8 @@ def test_viscous_heating_balances_kinetic_energy_loss():
     p, t, hy = _state(rng.random((n, 3)), np.full(n, 1.0 / n), 1.0, np.ones(3),
                       vel=rng.standard_normal((n, 3)), viscosity="monaghan-balsara", alpha=1.0)
     a_total = p.acc.copy()
-    du = hy.du_visc.copy()
-    hy.alpha_eff[:] = 0.0                      # the same pass without viscosity
+    du = p.extra["du_visc"].copy()
+    p.extra["alpha_eff"][:] = 0.0                      # the same pass without viscosity
     hy.force(p, t, np.ones(n, bool))
     a_visc = a_total - p.acc
     dekin = np.sum(p.mass * np.sum(p.vel * a_visc, axis=1))
@@ -210,7 +210,7 @@ def test_entropy_rate_conserves_energy_next_to_entropy_contrasts(scheme):
     p, t, hy = _state(rng.random((n, 3)), np.full(n, 1.0 / n), A, np.ones(3), scheme=scheme,
                       vel=rng.standard_normal((n, 3)), thermal="A",
                       viscosity="monaghan-balsara", alpha=1.0)
-    heat = np.sum(p.mass * hy.du_visc)
+    heat = np.sum(p.mass * p.extra["du_visc"])
     E0 = hy.thermal_energy(p)
     eps = 1e-7 * E0 / heat
     p.A += eps * p.dAdt
@@ -240,8 +240,8 @@ def test_velocity_gradients_exact_for_linear_fields(dim):
     curl = np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
     np.testing.assert_allclose(p.div_v, np.trace(M), atol=1e-9)
     np.testing.assert_allclose(p.curl_v, np.linalg.norm(curl), atol=1e-9)
-    np.testing.assert_allclose(hy.shear2, np.sum(S[:dim, :dim] ** 2), atol=1e-9)
-    np.testing.assert_allclose(hy.ddiv_dt, np.trace(G) - np.trace(M @ M), atol=1e-8)
+    np.testing.assert_allclose(p.extra["shear2"], np.sum(S[:dim, :dim] ** 2), atol=1e-9)
+    np.testing.assert_allclose(p.extra["ddiv_dt"], np.trace(G) - np.trace(M @ M), atol=1e-8)
 
 
 # -- the viscosity switches, the Courant step, the prediction and the entropy from u -----------
@@ -347,11 +347,11 @@ def test_conduction_flows_from_hot_to_cold_at_a_pressure_jump():
     p, t, hy = _state(pos, np.full(128, 1 / 128), u, period, dim=1, n_ngb=5.0,
                       conductivity=0.25)
     hot = (p.pos[:, 0] > 0.25) & (p.pos[:, 0] < 0.75)
-    du = hy.du_visc
+    du = p.extra["du_visc"]
     assert np.sum(p.mass[hot] * du[hot]) < 0 < np.sum(p.mass[~hot] * du[~hot])
     scale = np.max(np.abs(du))
     assert np.all(du[hot] < 1e-6 * scale) and np.all(du[~hot] > -1e-6 * scale)
     assert abs(np.sum(p.mass * du)) < 1e-12 * np.sum(p.mass * np.abs(du))
     p2, _, hy2 = _state(pos, np.where(u > 2, 0.25, 1.0) / 128, u, period, dim=1, n_ngb=5.0,
                         conductivity=0.25)      # rho x4 on the hot side: P is uniform
-    assert np.max(np.abs(hy2.du_visc)) < 1e-5 * scale            # achieved: 6e-8
+    assert np.max(np.abs(p2.extra["du_visc"])) < 1e-5 * scale     # achieved: 6e-8

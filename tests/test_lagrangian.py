@@ -149,7 +149,7 @@ def test_viscous_and_conductive_rates_conserve_energy(scheme, dim):
     pos, vel, mass, A, n_ngb = _random_set(dim, seed=200 + dim, vel_scale=3.0)
     p, hy = _code_state(pos, vel, mass, A, scheme, dim, n_ngb, viscosity="constant",
                         alpha=1.0, conductivity=0.25)
-    heat = np.sum(p.mass * hy.du_visc)
+    heat = np.sum(p.mass * p.extra["du_visc"])
     power = np.sum(p.mass * np.sum(p.vel * p.acc, axis=1))        # dE_kin/dt
     scale = np.sum(p.mass * np.abs(np.sum(p.vel * p.acc, axis=1)))
     assert heat > 0.01 * scale                                      # viscosity really acts

@@ -38,7 +38,7 @@ def test_collisionless_orbit_in_a_point_mass_potential():
     p.ptype[:] = DM
     pot = ExternalPotential("point_mass", 1.0, [0.0, 0.0, 0.0], timestep_fraction=0.01)
     it = Integrator(p, Hydro(HydroParams(dim=3), np.zeros(3)), np.zeros(3), courant=0.1,
-                    dt_max=0.0, dt_min=0.0, t_begin=0.0, sources=[pot])
+                    dt_max=0.0, dt_min=0.0, t_begin=0.0, modules=[pot])
     it.dt_max = 10 * np.pi
     it.start(A=np.zeros(2))
     e0 = it.energies()

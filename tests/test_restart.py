@@ -1,5 +1,4 @@
 """Checkpoints and restarts (issue 5): bit-exact continuation, clean stops, kills, corrupt files."""
-import os
 import random
 import shutil
 import signal

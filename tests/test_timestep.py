@@ -4,6 +4,7 @@ import pytest
 
 from galsph import timestep as ts
 from galsph import tree
+from galsph.coupling import Module
 from galsph.hydro import Hydro, HydroParams
 from galsph.ics.lattice import lattice
 from galsph.integrator import Integrator, StateError
@@ -75,21 +76,22 @@ def test_limiter_neighbour_loops_equal_brute_force(periodic):
 
 # -- the integrator ------------------------------------------------------------------------------
 
-class _Timestep:
-    """Source term imposing dt on the particles selected by `pick(parts, t)`; optional uniform
-    external acceleration g added after the force pass."""
+class _Timestep(Module):
+    """Module imposing dt on the particles selected by `pick(ids, t)`; optional uniform
+    external acceleration g (a rate)."""
+    NAME = "test_timestep"
 
     def __init__(self, pick, dt, g=None):
         self.pick, self.dt, self.g = pick, dt, g
 
-    def timestep(self, parts, state):
-        out = np.full(parts.n, np.inf)
-        out[self.pick(parts, state.t)] = self.dt
+    def timestep(self, ctx, rows):
+        out = np.full(len(rows), np.inf)
+        out[self.pick(ctx.ids(rows), ctx.t)] = self.dt
         return out
 
-    def apply(self, parts, active, dt, state):
+    def rates(self, ctx, rows):
         if self.g is not None:
-            parts.acc_ext[active] += self.g
+            ctx.acc_ext[rows] += self.g
 
 
 def _uniform(m=8, bulk=(0.0, 0.0, 0.0), kind="bcc"):
@@ -100,11 +102,11 @@ def _uniform(m=8, bulk=(0.0, 0.0, 0.0), kind="bcc"):
     return p
 
 
-def _integrator(p, sources=(), individual=True, limiter=True, courant=0.1, dt_max=0.0, t_end=1.0):
+def _integrator(p, modules=(), individual=True, limiter=True, courant=0.1, dt_max=0.0, t_end=1.0):
     period = np.ones(3)
     hy = Hydro(HydroParams(dim=3, n_ngb=48.0), period)
     it = Integrator(p, hy, period, courant=courant, dt_max=dt_max or t_end, dt_min=0.0,
-                    t_begin=0.0, individual=individual, limiter=limiter, sources=sources)
+                    t_begin=0.0, individual=individual, limiter=limiter, modules=modules)
     it.start(A=np.full(p.n, 0.6))
     return it
 
@@ -122,7 +124,7 @@ def test_uniform_state_with_mixed_bins_stays_uniform_and_conserves_momentum():
     p = _uniform(bulk=bulk)
     x0 = p.pos.copy()
     ids0 = p.ids.copy()
-    half = _Timestep(lambda parts, t: parts.ids % 3 == 0, 1.0 / 1024)
+    half = _Timestep(lambda ids, t: ids % 3 == 0, 1.0 / 1024)
     it = _integrator(p, [half], dt_max=1.0 / 256, t_end=1.0 / 32)
     rho0 = p.rho.copy()
     stats = _run(it, 1.0 / 32)
@@ -147,8 +149,8 @@ def test_constant_acceleration_is_integrated_exactly_through_wake_ups():
     p = _uniform()
     # particle 1, in a 4x shorter step than its neighbours, drops to a tiny step at t > 0.004,
     # at one of its own step boundaries: its neighbours are then inactive and get woken up
-    src = [_Timestep(lambda parts, t: parts.ids == 1, 1.0 / 512, g=g),
-           _Timestep(lambda parts, t: (parts.ids == 1) & (t > 0.004), 1.0 / 4096)]
+    src = [_Timestep(lambda ids, t: ids == 1, 1.0 / 512, g=g),
+           _Timestep(lambda ids, t: (ids == 1) & (t > 0.004), 1.0 / 4096)]
     it = _integrator(p, src, dt_max=1.0 / 128, t_end=1.0 / 32)
     stats = _run(it, 1.0 / 32)
     assert sum(s["woken"] for s in stats) > 0
@@ -176,12 +178,12 @@ def _wave(m=64, amp=1e-3):
     return Particles.gas(pos, vel, np.full(m, 1.0 / m), h=np.full(m, 2.5 / m))
 
 
-def _wave_run(individual, sources):
+def _wave_run(individual, modules):
     p = _wave()
     period = np.array([1.0, 0.0, 0.0])
     hy = Hydro(HydroParams(dim=1, n_ngb=5.0), period)
     it = Integrator(p, hy, period, courant=0.1, dt_max=1 / 64, dt_min=0.0, t_begin=0.0,
-                    individual=individual, limiter=True, sources=sources)
+                    individual=individual, limiter=True, modules=modules)
     it.start(A=np.full(p.n, 0.6))
     _run(it, 0.5)
     order = np.argsort(p.ids)
@@ -189,7 +191,7 @@ def _wave_run(individual, sources):
 
 
 def test_mixed_bins_follow_the_global_step_solution_of_a_sound_wave():
-    even = _Timestep(lambda parts, t: parts.ids % 2 == 0, 1 / 2048)
+    even = _Timestep(lambda ids, t: ids % 2 == 0, 1 / 2048)
     v_glob, itg = _wave_run(False, [even])             # everybody in the shortest bin
     v_mix, itm = _wave_run(True, [even])
     assert itm.updates < 0.8 * itg.updates                # fewer updates than global steps
@@ -199,11 +201,11 @@ def test_mixed_bins_follow_the_global_step_solution_of_a_sound_wave():
 
 def test_dt_min_stops_the_run_naming_the_particle():
     p = _uniform(m=6)
-    src = _Timestep(lambda parts, t: parts.ids == 5, 1e-9)
+    src = _Timestep(lambda ids, t: ids == 5, 1e-9)
     period = np.ones(3)
     hy = Hydro(HydroParams(dim=3, n_ngb=48.0), period)
     it = Integrator(p, hy, period, courant=0.1, dt_max=0.01, dt_min=1e-6, t_begin=0.0,
-                    sources=[src])
+                    modules=[src])
     it.start(A=np.full(p.n, 0.6))
     with pytest.raises(StateError, match=r"dt_min.*ids \[5\]"):
         it.step(0.1)
@@ -261,7 +263,7 @@ def test_limiter_holds_between_neighbours_that_are_active_together():
     active at the same moment, must take bins within 2 of its new one at once (they are not
     inactive, so no wake-up would correct them)."""
     p = _uniform()
-    src = _Timestep(lambda parts, t: (parts.ids == 1) & (t > 0.004), 1.0 / 4096)
+    src = _Timestep(lambda ids, t: (ids == 1) & (t > 0.004), 1.0 / 4096)
     it = _integrator(p, [src], dt_max=1.0 / 128, t_end=1.0 / 32)
     worst = 0
     while it.t < 1.0 / 32:

@@ -37,7 +37,7 @@ import numpy as np
 from .. import kernels
 from ..tree import walk_args
 from . import psph, sph
-from .density import HIT_H_MAX, DensitySums, solve_h_and_sums
+from .density import HIT_H_MAX, solve_h_and_sums
 from .force import force_pass
 from .viscosity import balsara, cullen_dehnen_update
 
@@ -67,6 +67,25 @@ class HydroError(RuntimeError):
     def __init__(self, message, ids=()):
         super().__init__(message)
         self.ids = [int(i) for i in ids]
+
+
+# the scheme's per-particle state between passes, kept in the particle store (parts.extra):
+# the density sums, the grad-h factor, gradient and switch data, the force pass's outputs
+f8, i1 = np.float64, np.int8
+STATE_FIELDS = {
+    "number": ((), f8), "dn_dH": ((), f8), "rho_sum": ((), f8), "y": ((), f8),
+    "dy_dH": ((), f8), "grad": ((4,), f8), "h_status": ((), i1), "F": ((), f8),
+    "shear2": ((), f8), "ddiv_dt": ((), f8), "R": ((), f8), "alpha_eff": ((), f8),
+    "du_visc": ((), f8), "max_ngb_bin": ((), i1), "min_inactive_bin": ((), i1), "S": ((), f8),
+    "x_density": ((), f8),
+}
+
+
+class _State:
+    """Attribute access to the scheme's arrays of a store (STATE_FIELDS)."""
+
+    def __init__(self, extra):
+        self.__dict__.update({k: extra[k] for k in STATE_FIELDS})
 
 
 class Frame(NamedTuple):
@@ -105,52 +124,12 @@ class Hydro:
         self.period = np.asarray(period, dtype=np.float64)
         self.h_periodic = periodic_h_limit(self.period)
         self.h_max = min(p.h_max, self.h_periodic)
-        self.sums = None
-        self.F = None
 
-    # -- helpers -----------------------------------------------------------------------------
-    def _ensure(self, n):
-        if self.sums is None or self.sums.n.shape[0] != n:
-            self.sums = DensitySums(n)
-            self.F = np.zeros(n)
-            self.shear2 = np.zeros(n)
-            self.ddiv_dt = np.zeros(n)
-            self.R = np.zeros(n)
-            self.alpha_eff = np.zeros(n)
-            self.du_visc = np.zeros(n)
-            self.max_ngb_bin = np.zeros(n, np.int8)
-            self.min_inactive_bin = np.zeros(n, np.int8)
-            self.S = np.zeros(n)
-            self.x_density = np.zeros(n)
-
-    STATE = ("F", "shear2", "ddiv_dt", "R", "alpha_eff", "du_visc", "max_ngb_bin",
-             "min_inactive_bin", "S", "x_density")
-
-    def reorder(self, order):
-        """Keep per-particle scheme state aligned with a re-sorted particle store."""
-        if self.sums is None:
-            return
-        self.sums.reorder(order)
-        for k in self.STATE:
-            setattr(self, k, np.take(getattr(self, k), order, axis=0))
-
-    def state(self) -> dict:
-        """The per-particle scheme state between passes (for checkpoints)."""
-        if self.sums is None:
-            return {}
-        out = {f"sums_{k}": v for k, v in vars(self.sums).items()}
-        return out | {k: getattr(self, k) for k in self.STATE}
-
-    def restore(self, state: dict) -> None:
-        """Inverse of `state` (arrays as written)."""
-        if not state:
-            return
-        self._ensure(len(state["F"]))
-        for k, v in state.items():
-            if k.startswith("sums_"):
-                setattr(self.sums, k[5:], np.ascontiguousarray(v))
-            else:
-                setattr(self, k, np.ascontiguousarray(v))
+    def state(self, parts) -> "_State":
+        """The scheme's per-particle arrays in the store (created, zero, when missing)."""
+        for name, (shape, dtype) in STATE_FIELDS.items():
+            parts.add_field(name, shape, dtype)
+        return _State(parts.extra)
 
     # -- passes ------------------------------------------------------------------------------
     def density(self, parts, tree, active, dt=0.0, iterate_h=True, vel=None, acc=None,
@@ -162,9 +141,8 @@ class Hydro:
         and its rate (default parts.vel, parts.acc; comoving: u and du/dt, module docstring)."""
         p = self.p
         n = parts.n
-        self._ensure(n)
+        s = self.state(parts)
         dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=np.float64), (n,)))
-        s = self.sums
         x = self.scheme.weights(parts.mass, parts.A, p.gamma)
         tol = p.h_tolerance if iterate_h else np.inf
         vel = parts.vel if vel is None else vel
@@ -172,51 +150,51 @@ class Hydro:
         solve_h_and_sums(*walk_args(tree, active), parts.pos, vel, acc, parts.mass, x,
                          parts.h, active, self.period, p.dim, self.kid, self.sigma, self.kappa,
                          p.n_ngb, tol, p.h_min, self.h_max, p.h_max_iterations,
-                         s.n, s.dn_dH, s.rho, s.y, s.dy_dH, s.grad, s.status,
+                         s.number, s.dn_dH, s.rho_sum, s.y, s.dy_dH, s.grad, s.h_status,
                          p.viscosity == "cullen-dehnen", parts.ptype == 0)
         user_cap = self.h_max < self.h_periodic
         if user_cap:
             # a user cap: accept H = h_max, without grad-h term for those particles
             capped = active & (parts.h >= self.h_max)
-            s.status[capped & (s.status == HIT_H_MAX)] = 0
-        bad = (s.status != 0) & active
+            s.h_status[capped & (s.h_status == HIT_H_MAX)] = 0
+        bad = (s.h_status != 0) & active
         if np.any(bad):
             nbad = int(bad.sum())
-            hit = int(((s.status == HIT_H_MAX) & active).sum())
+            hit = int(((s.h_status == HIT_H_MAX) & active).sum())
             ids = parts.ids[bad][:5].tolist()
             why = (f"{hit} reached the maximum support radius {self.h_max:g}" if hit else
                    f"no convergence in {p.h_max_iterations} iterations")
             raise HydroError(f"smoothing length failed for {nbad} particle(s) (ids {ids}...): {why}",
                              parts.ids[bad])
         ia = np.flatnonzero(active)       # index arrays: cheap when few particles are active
-        parts.rho[ia] = s.rho[ia]
-        self.scheme.finish_density(s.y, s.dy_dH, s.n, s.dn_dH, s.rho, parts.A, parts.h, p.gamma,
-                                   p.dim, active, parts.P_bar, parts.rho_bar, parts.c, self.F)
+        parts.rho[ia] = s.rho_sum[ia]
+        self.scheme.finish_density(s.y, s.dy_dH, s.number, s.dn_dH, s.rho_sum, parts.A, parts.h, p.gamma,
+                                   p.dim, active, parts.P_bar, parts.rho_bar, parts.c, s.F)
         if user_cap:
-            self.F[capped] = 0.0
+            s.F[capped] = 0.0
         if p.h_min > 0:                   # H held at h_min: no constraint, no grad-h term
-            self.F[active & (parts.h <= p.h_min)] = 0.0
-        self.x_density = x                # the weights of this pass, reused by force()
+            s.F[active & (parts.h <= p.h_min)] = 0.0
+        s.x_density[:] = x                # the weights of this pass, reused by force()
         parts.div_v[ia] = s.grad[ia, 0]
         parts.curl_v[ia] = s.grad[ia, 1]
-        self.shear2[ia] = s.grad[ia, 2]
-        self.ddiv_dt[ia] = s.grad[ia, 3]
+        s.shear2[ia] = s.grad[ia, 2]
+        s.ddiv_dt[ia] = s.grad[ia, 3]
         parts.dhdt[ia] = parts.h[ia] / p.dim * parts.div_v[ia]
-        div, ddiv, v_sig, c, h = parts.div_v, self.ddiv_dt, parts.v_sig, parts.c, parts.h
+        div, ddiv, v_sig, c, h = parts.div_v, s.ddiv_dt, parts.v_sig, parts.c, parts.h
         if frame is not None:               # physical gradients, speeds and lengths
             div, ddiv = self.physical_div_v(parts, frame), ddiv + p.dim * frame.H_dot
             to_c = frame.a ** (-1.5 * (p.gamma - 1.0))
             v_sig, c, h = v_sig * to_c, c * to_c, h * frame.a
         if p.viscosity == "cullen-dehnen":
-            cullen_dehnen_update(parts.alpha, div, ddiv, self.shear2, self.R, v_sig, h, dt,
+            cullen_dehnen_update(parts.alpha, div, ddiv, s.shear2, s.R, v_sig, h, dt,
                                  active, p.alpha_min, p.alpha_max, p.viscosity_decay)
-            self.alpha_eff[ia] = parts.alpha[ia]
+            s.alpha_eff[ia] = parts.alpha[ia]
         elif p.viscosity == "constant":
             parts.alpha[ia] = p.alpha
-            self.alpha_eff[ia] = p.alpha
+            s.alpha_eff[ia] = p.alpha
         else:
             parts.alpha[ia] = p.alpha
-            balsara(div, parts.curl_v, c, h, p.alpha, active, self.alpha_eff)
+            balsara(div, parts.curl_v, c, h, p.alpha, active, s.alpha_eff)
 
     def physical_div_v(self, parts, frame):
         """div_r v = div_x u + d H (comoving; the module docstring)."""
@@ -231,8 +209,8 @@ class Hydro:
             hubble_a2 = frame.a ** 2 * frame.H
             fac_mu = frame.a ** (0.5 * (3.0 * p.gamma - 5.0))
             div = self.physical_div_v(parts, frame)
-        s = self.sums
-        x = self.x_density
+        s = self.state(parts)
+        x = s.x_density
         gas = parts.ptype == 0
         bins = parts.time_bin[gas]
         track = bool(bins.size) and bool(bins.min() != bins.max())
@@ -244,26 +222,33 @@ class Hydro:
         else:
             u = parts.P_bar                     # not read
         force_pass(*walk_args(tree, active), parts.pos, parts.vel, parts.mass, parts.h, x, Q,
-                   self.F, parts.rho, parts.c, self.alpha_eff, div,
+                   s.F, parts.rho, parts.c, s.alpha_eff, div,
                    parts.time_bin, Z, active, self.period, p.dim, self.kid, self.sigma,
                    u, parts.P_bar, p.conductivity, hubble_a2, fac_mu,
-                   parts.acc, self.du_visc, parts.v_sig, self.R, self.max_ngb_bin,
-                   self.min_inactive_bin, self.S, gas, track)
+                   parts.acc, s.du_visc, parts.v_sig, s.R, s.max_ngb_bin,
+                   s.min_inactive_bin, s.S, gas, track)
         if not track and bins.size:     # one bin b for all gas: the neighbour bins are b too
             b = bins[0]
-            self.max_ngb_bin[active] = b
-            self.min_inactive_bin[active] = 127 if np.all(active[gas]) else b
+            s.max_ngb_bin[active] = b
+            s.min_inactive_bin[active] = 127 if np.all(active[gas]) else b
         a = np.flatnonzero(active)
-        parts.dAdt[a] = self.scheme.entropy_rate(self.du_visc[a], parts.A[a], parts.rho_bar[a],
-                                                 s.y[a], self.S[a], p.gamma)
+        parts.dAdt[a] = self.scheme.entropy_rate(s.du_visc[a], parts.A[a], parts.rho_bar[a],
+                                                 s.y[a], s.S[a], p.gamma)
 
     def predict(self, parts, mask, dt):
         """Drift the density-pass state (rho, rho_bar, y, P, c) of the `mask` particles by dt, at
         their entropy of the new time (predicted by the integrator beforehand)."""
-        if self.sums is None:
+        if "y" not in parts.extra:
             return
         self.scheme.predict(mask, parts.div_v, dt, parts.A, self.p.gamma, parts.rho,
-                            parts.rho_bar, self.sums.y, parts.P_bar, parts.c)
+                            parts.rho_bar, parts.extra["y"], parts.P_bar, parts.c)
+
+    def entropy_rate(self, parts, rows, du):
+        """dA/dt of the rows that turns the specific heating rate du (of the comoving sums' units)
+        into exactly that thermal energy (the scheme's entropy rate, psph.md §6.2)."""
+        s = self.state(parts)
+        return self.scheme.entropy_rate(du, parts.A[rows], parts.rho_bar[rows], s.y[rows],
+                                        s.S[rows], self.p.gamma)
 
     def entropy_floor(self, parts, mask, u_min):
         """The entropy of u = u_min at the mask particles' rho_bar: (gamma - 1) u_min / rho_bar^(gamma - 1)."""
@@ -313,8 +298,9 @@ class Hydro:
         the predicted ones (x_density), so the sum is carried to the current A to first order with
         dE/dAt_k = m_k (y_k^(gamma-1)/(gamma-1) + S_k) (see psph.py)."""
         gas = parts.ptype == 0
-        if self.sums is None:
+        if "y" not in parts.extra:
             rb = parts.rho_bar                      # x_density, y, S: not read by sph
             return sph.thermal_energy(parts.mass, parts.A, rb, rb, rb, rb, gas, self.p.gamma)
-        return self.scheme.thermal_energy(parts.mass, parts.A, parts.rho_bar, self.x_density,
-                                          self.sums.y, self.S, gas, self.p.gamma)
+        s = self.state(parts)
+        return self.scheme.thermal_energy(parts.mass, parts.A, parts.rho_bar, s.x_density,
+                                          s.y, s.S, gas, self.p.gamma)

@@ -288,23 +288,6 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
             radius = 1.1 * need
 
 
-class DensitySums:
-    """Output arrays of the density pass (allocated once per run, reused)."""
-
-    def __init__(self, n):
-        self.n = np.zeros(n)
-        self.dn_dH = np.zeros(n)
-        self.rho = np.zeros(n)
-        self.y = np.zeros(n)
-        self.dy_dH = np.zeros(n)
-        self.grad = np.zeros((n, 4))     # div v, |curl v|, S:S, d(div v)/dt
-        self.status = np.zeros(n, np.int8)
-
-    def reorder(self, order):
-        for k, v in vars(self).items():
-            setattr(self, k, np.take(v, order, axis=0))
-
-
 @njit(cache=True, inline="always")
 def grad_h_factor(H, n, dn_dH, dy_dH, dim):
     """F_i = (H/(d n)) dy/dH / (1 + (H/(d n)) dn/dH); 0 (no correction) if the denominator < 0.1."""

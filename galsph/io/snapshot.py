@@ -195,7 +195,7 @@ def _header(parts, *, time, box, dimensions, gamma, scheme, kernel, grav_const, 
     return head
 
 
-def _write(f, parts, head, params, ctx):
+def _write(f, parts, head, params, ctx, module_fields=()):
     hdr = f.create_group("Header")
     for key, value in head.items():
         hdr.attrs[key] = value
@@ -222,18 +222,26 @@ def _write(f, parts, head, params, ctx):
                                                    else fld.h_exp)
                 if fld.name == "Velocities":
                     ds.attrs["convention"] = np.bytes_(VELOCITY_CONVENTION.encode())
+        for name, fld in module_fields:       # galsph.coupling.Field of a physics module
+            if t in fld.ptypes and fld.dataset:
+                ds = grp.create_dataset(fld.dataset, data=np.ascontiguousarray(
+                    parts.extra[name][idx], dtype=fld.dtype))
+                if ctx["comoving"]:
+                    ds.attrs["a_scaling"] = np.float64(fld.a_scaling)
+                    ds.attrs["h_scaling"] = np.float64(fld.h_scaling)
 
 
 def write_snapshot(path, parts: Particles, *, time, box_size, dimensions, gamma, scheme, kernel,
                    params=None, periodic=True, grav_const=0.0, comoving=False, cosmology=None,
-                   extra_header=None) -> None:
+                   extra_header=None, module_fields=()) -> None:
     """Write `parts` as one GADGET/GIZMO-style HDF5 file, atomically (path.tmp -> os.replace).
 
     box_size: the three box sides (0 for unused dimensions of 1D/2D runs); BoxSize gets the
     largest, BoxSizeXYZ all three.  params: flat {"section:key": value} -> /Parameters attributes.
     time: the scale factor when comoving (the store then holds comoving x, p = a^2 dx/dt, rho_c),
     else code time.  extra_header: more /Header
-    attributes (e.g. {"Flag_Cooling": 1}), which override the defaults.
+    attributes (e.g. {"Flag_Cooling": 1}), which override the defaults.  module_fields:
+    (store name, galsph.coupling.Field) of the physics modules, written as their datasets.
     """
     path = os.fspath(path)
     box = np.asarray(box_size, dtype=np.float64).reshape(-1)
@@ -245,7 +253,7 @@ def write_snapshot(path, parts: Particles, *, time, box_size, dimensions, gamma,
                    kernel=kernel, grav_const=grav_const, comoving=comoving, cosmology=cosmology,
                    extra_header=extra_header)
     with atomic_h5(path) as f:
-        _write(f, parts, head, params, ctx)
+        _write(f, parts, head, params, ctx, module_fields)
 
 
 def _py(value):

@@ -285,14 +285,14 @@ def convergence_order(n1d, l1):
 def _potential_of(outdir):
     """The external potential of a run, rebuilt from its used_parameters.toml."""
     import tomllib
-    from galsph.physics.potentials import from_config
+    from galsph.physics.potentials import ExternalPotential
     from .. import units
     with open(Path(outdir) / "used_parameters.toml", "rb") as f:
         cfg = tomllib.load(f)
     box = np.zeros(3)
     box[:cfg["simulation"]["dimensions"]] = cfg["simulation"]["box_size"]
-    return from_config(cfg["potential"], {"dim": cfg["simulation"]["dimensions"], "box": box,
-                                          "G_physical": units.G_CODE})
+    return ExternalPotential.from_config(cfg["potential"], {
+        "dim": cfg["simulation"]["dimensions"], "box": box, "G_physical": units.G_CODE})
 
 
 def disk_metrics(parts, pot, r_ring=(0.6, 1.9)):
