@@ -14,7 +14,8 @@ registered there by its config section name (`galsph.physics.MODULES`), and impl
                               ctx.du_dt[rows] (physical specific energy rate); the core turns
                               du/dt into dA/dt with the scheme's exact entropy rate
     events(ctx, rows)         after the closing kick: ctx.kick (velocity change), ctx.convert
-                              (type change), ctx.spawn (new particles), ctx.remove
+                              (type change), ctx.spawn (new particles), ctx.remove,
+                              ctx.decouple (take gas out of the hydro, or put it back)
     state() -> dict           what it carries between steps (arrays), saved under NAME
     restore(dict)
 
@@ -130,6 +131,7 @@ class StepContext:
         self.dt, self.acc_ext, self.du_dt = dt, acc_ext, du_dt
         self.period = period
         self.kicks, self.conversions, self.removals, self.spawns = [], [], [], []
+        self.couplings = []
 
     # -- the state of the rows (copies; physical units) ------------------------------------
     def ids(self, rows):
@@ -163,6 +165,10 @@ class StepContext:
         from .units import u_from_temperature
         return self.u(rows) / u_from_temperature(1.0, mu, self.gamma)
 
+    def decoupled(self, rows):
+        """True where the row is decoupled from the hydro (DESIGN §3.1)."""
+        return self._p.decoupled[rows].copy()
+
     def field(self, name, rows):
         """A module field of the store (a copy)."""
         return self._p.extra[name][rows].copy()
@@ -182,6 +188,11 @@ class StepContext:
 
     def remove(self, rows):
         self.removals.append(np.asarray(rows))
+
+    def decouple(self, rows, on=True):
+        """Take gas rows out of the hydro (on=True: no hydro force or heating, no one's
+        neighbour; they keep their density pass and gravity) or put them back (on=False)."""
+        self.couplings.append((np.asarray(rows), bool(on)))
 
     def spawn(self, rows, mass, ptype, fields=None):
         """New particles at the rows' positions and velocities with masses mass[len(rows)] (taken

@@ -59,7 +59,7 @@ from . import tree as treemod
 from .timestep import DRIFT, ENTROPY, EXTERNAL, GRAVITY, HYDRO, table_value
 from .coupling import StepContext
 from .hydro import Frame, Hydro
-from .particles import FIELDS, Particles
+from .particles import DEFAULTED, FIELDS, Particles
 
 
 class StateError(RuntimeError):
@@ -292,7 +292,13 @@ class Integrator:
 
     @property
     def gas(self):
-        return self.parts.ptype == 0
+        """Who gets the hydro passes (particles.py)."""
+        return self.parts.gas_mask()
+
+    @property
+    def seen(self):
+        """Who is a neighbour in the hydro passes and the limiter (not the decoupled)."""
+        return self.parts.neighbour_mask()
 
     def _u_min_c(self):
         return self.u_min * self._u_factor()
@@ -363,7 +369,7 @@ class Integrator:
             b[:] = b.max()
         p.time_bin[:] = b
         if self.individual and self.limiter:
-            self._limit_all(self.gas)
+            self._limit_all(self.seen)
         p.ti_begin[:] = 0
         self._open_kick(np.arange(p.n))
 
@@ -375,14 +381,14 @@ class Integrator:
         todo = sel
         for _ in range(64):
             ts.neighbour_max_bin(*treemod.walk_args(self.tree, todo), p.pos, p.h, p.time_bin,
-                                 todo, self.period, self.gas, mb)
+                                 todo, self.period, self.seen, mb)
             raised = todo & (p.time_bin < mb - ts.LIMITER_DELTA)
             if not np.any(raised):
                 return
             p.time_bin[raised] = mb[raised] - ts.LIMITER_DELTA
             todo = np.zeros(p.n, np.bool_)        # neighbours now too far below a raised one
             ts.flag_wakeups(*treemod.walk_args(self.tree, raised), p.pos, p.h, p.time_bin,
-                            raised, self.period, self.gas, todo, raised)
+                            raised, self.period, self.seen, todo, raised)
             todo &= sel
 
     def _new_bins(self, active):
@@ -413,17 +419,17 @@ class Integrator:
         is_active[active] = True
         sources = np.zeros(p.n, np.bool_)
         sources[shortened] = True
-        sources &= self.gas
+        sources &= self.seen
         while np.any(sources):
             low = np.zeros(p.n, np.bool_)          # active neighbours too far below a source
             ts.flag_wakeups(*treemod.walk_args(self.tree, sources), p.pos, p.h, p.time_bin,
-                            ~is_active, self.period, self.gas, low, sources)
-            low &= self.gas & is_active
+                            ~is_active, self.period, self.seen, low, sources)
+            low &= self.seen & is_active
             if not np.any(low):
                 return
             mb = np.zeros(p.n, np.int64)
             ts.neighbour_max_bin(*treemod.walk_args(self.tree, low), p.pos, p.h, p.time_bin,
-                                 low, self.period, self.gas, mb)
+                                 low, self.period, self.seen, mb)
             p.time_bin[low] = np.maximum(p.time_bin[low], mb[low] - ts.LIMITER_DELTA)
             sources = low
 
@@ -433,17 +439,17 @@ class Integrator:
         wake = np.zeros(p.n, np.bool_)
         # only active particles with an inactive neighbour too far above them need the walk
         # (the force pass found each one's smallest inactive-neighbour bin)
-        sources = active & (p.time_bin - ts.LIMITER_DELTA > p.extra["min_inactive_bin"])
+        sources = active & self.seen & (p.time_bin - ts.LIMITER_DELTA > p.extra["min_inactive_bin"])
         if not np.any(sources):
             return wake
         ts.flag_wakeups(*treemod.walk_args(self.tree, sources), p.pos, p.h, p.time_bin,
-                        active, self.period, self.gas, wake, sources)
-        wake &= self.gas & ~active
+                        active, self.period, self.seen, wake, sources)
+        wake &= self.seen & ~active
         if not np.any(wake):
             return wake
         mb = np.zeros(p.n, np.int64)
         ts.neighbour_max_bin(*treemod.walk_args(self.tree, wake), p.pos, p.h, p.time_bin, wake,
-                             self.period, self.gas, mb)
+                             self.period, self.seen, mb)
         old_bin = p.time_bin[wake].astype(np.int64)
         b = ts.align_to(np.maximum(mb[wake] - ts.LIMITER_DELTA, old_bin + 1), self.ti)
         # their new opening kick starts from the predicted v and A of now (drift_predict), i.e.
@@ -608,6 +614,9 @@ class Integrator:
             p.vel_full[rows] += self.a * dv
         for rows, ptype in ctx.conversions:
             p.ptype[rows] = ptype
+        for rows, on in ctx.couplings:
+            p.decoupled[rows] = on
+        p.decoupled &= p.ptype == 0             # only gas can be decoupled
         if not (ctx.spawns or ctx.removals):
             return
         for rows, mass, ptype, fields in ctx.spawns:    # copies of the parents' whole state
@@ -679,6 +688,11 @@ class Integrator:
             return {k[len(pre):]: np.ascontiguousarray(v) for k, v in arrays.items()
                     if k.startswith(pre)}
         fields = group("particles")
+        n = fields["ids"].shape[0]
+        for k in DEFAULTED:
+            if k not in fields:
+                shape, dtype = FIELDS[k]
+                fields[k] = np.zeros((n,) + shape, dtype)
         self.parts = Particles(**{k: fields[k] for k in FIELDS}, extra=group("extra"),
                                next_id=int(scalars.get("next_id", 0)))
         tree = group("tree")

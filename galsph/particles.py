@@ -49,7 +49,11 @@ FIELDS = {
     "A_full": ((), np.float64),     # entropy after the last half kick
     "time_bin": ((), np.int8),      # step dt = T / 2^time_bin on the timeline of length T
     "ti_begin": ((), np.int64),     # integer time at which the particle's current step began
+    # hydro coupling: a decoupled gas particle (a wind, set by a module's event) still gets the
+    # density and force passes but is no one's neighbour, and feels no hydro force
+    "decoupled": ((), np.bool_),
 }
+DEFAULTED = ("decoupled",)          # zero when an older checkpoint lacks them
 
 
 @dataclass
@@ -80,6 +84,7 @@ class Particles:
     A_full: np.ndarray
     time_bin: np.ndarray
     ti_begin: np.ndarray
+    decoupled: np.ndarray
     extra: dict = field(default_factory=dict)   # scheme state and module fields, same length
     next_id: int = 0                            # the id of the next new particle (0: unset)
 
@@ -101,6 +106,14 @@ class Particles:
         if h is not None:
             p.h[:] = h
         return p
+
+    def gas_mask(self) -> np.ndarray:
+        """Who gets the density and force passes: the gas."""
+        return self.ptype == GAS
+
+    def neighbour_mask(self) -> np.ndarray:
+        """Who is seen as a neighbour in the hydro passes: the gas that is not decoupled."""
+        return (self.ptype == GAS) & ~self.decoupled
 
     @property
     def n(self) -> int:

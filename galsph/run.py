@@ -23,7 +23,7 @@ from .config import ConfigError
 from .io import checkpoint as ckpt
 from .hydro import DEFAULT_NGB, Hydro, HydroError, HydroParams, periodic_h_limit
 from .integrator import Integrator, StateError
-from .particles import FIELDS
+from .particles import DEFAULTED, FIELDS
 from .io.snapshot import flatten_params, read_header, write_snapshot
 
 
@@ -200,6 +200,11 @@ def ics_params(ics: dict, cfile) -> tuple[str, dict]:
     return name, cfgmod.parse_section(ics, problems[name][0], str(cfile), "ics")
 
 
+def module_fields(s: Setup) -> list:
+    """(name, galsph.coupling.Field) of every field the run's modules add."""
+    return [(k, f) for m in s.modules.values() for k, f in m.FIELDS.items()]
+
+
 def build_ics(s: Setup, rundir: Path) -> None:
     """Make the ICs of `s` ([ics] problem), validate them and fill s.parts, s.thermal."""
     cfile = Path(rundir) / "config.toml"
@@ -215,7 +220,8 @@ def build_ics(s: Setup, rundir: Path) -> None:
     ctx = {"dim": dim, "box": s.box, "gamma": s.hydro_params.gamma, "n_ngb": s.hydro_params.n_ngb,
            "seed": sim["seed"], "rundir": Path(rundir), "periodic": sim["periodic"],
            "period": s.period, "scheme": s.hydro_params.scheme,
-           "potential": s.modules.get("potential"), "comoving": s.cosmology is not None}
+           "potential": s.modules.get("potential"), "comoving": s.cosmology is not None,
+           "module_fields": module_fields(s)}
     if s.cosmology is not None:
         c = cfg.section("cosmology")
         ctx |= {"a_begin": s.cosmology.a_begin, "Omega0": c["Omega0"],
@@ -339,7 +345,7 @@ def write_run_snapshot(path, s: Setup, integ: Integrator, extra_header=None) -> 
                    scheme=s.hydro_params.scheme, kernel=s.hydro_params.kernel, params=params,
                    periodic=cfg.simulation["periodic"], grav_const=grav_const(s),
                    comoving=comoving, cosmology=cosmo, extra_header=extra_header,
-                   module_fields=[(k, f) for m in s.modules.values() for k, f in m.FIELDS.items()])
+                   module_fields=module_fields(s))
 
 
 def make_integrator(s: Setup, gravity=None) -> Integrator:
@@ -427,7 +433,7 @@ class Run:
         old.pop(cfgmod.ICS_SECTION, None)        # the ICs are not used again
         new.pop(cfgmod.ICS_SECTION, None)
         changes = cfgmod.physics_changes(old, new, module_sections())
-        missing = [k for k in FIELDS if f"particles/{k}" not in arrays]
+        missing = [k for k in FIELDS if f"particles/{k}" not in arrays and k not in DEFAULTED]
         if missing:
             raise ConfigError(f"{path}: no particle field {missing[0]} (written by galsph "
                               f"{meta.get('code_version')}, which kept other accelerations); "

@@ -7,6 +7,7 @@ pressure-entropy); `thermal` forces one.  Comoving runs read GADGET's convention
 (galaxy_physics.md §A.7): comoving positions, velocities sqrt(a) dx/dt (returned as peculiar
 velocities, as every IC generator gives them), physical InternalEnergy and Entropy.  Missing smoothing lengths are estimated from the
 distance to the N_ngb-th nearest neighbour (the support radius of a uniform kernel count).
+The datasets of the run's module fields (a galsph snapshot's, e.g. a star's age) are read back.
 """
 from __future__ import annotations
 
@@ -54,7 +55,7 @@ def make_file(params, ctx):
         raise ValueError(f"path = {toml_repr(params['path'])}: {what} ({path}); must be an "
                          "HDF5 IC file, relative to the run directory or absolute")
     try:
-        parts, hdr = read_snapshot(path)
+        parts, hdr = read_snapshot(path, ctx.get("module_fields", ()))
     except OSError as exc:
         raise ICFileError(f"{path}: not a readable HDF5 file ({exc.__class__.__name__})") from None
     except ValueError as exc:

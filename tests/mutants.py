@@ -42,6 +42,7 @@ IGNORE = ("--ignore=tests/test_mutants.py", "--ignore=tests/test_cache.py")
 H, T, P = "tests/test_hydro.py", "tests/test_timestep.py", "tests/test_physics.py"
 L = "tests/test_lagrangian.py"
 C = "tests/test_comoving.py"
+K = "tests/test_coupling.py"
 
 MUTANTS = {
     "grad-h factor F = 0": Mutant(
@@ -125,6 +126,14 @@ MUTANTS = {
         (C,)),
     "comoving: IC u taken as comoving": Mutant(
         "galsph/integrator.py", "values = values * self._u_factor()", "pass", (C,)),
+    "decoupled: seen by the neighbours' force pass": Mutant(
+        "galsph/hydro/__init__.py", "s.min_inactive_bin, s.S, seen, track)",
+        "s.min_inactive_bin, s.S, gas, track)", (K,)),
+    "decoupled: its hydro acceleration kept": Mutant(
+        "galsph/hydro/__init__.py", "parts.acc[off] = 0.0", "pass", (K,)),
+    "decoupled: no self term in its own density": Mutant(
+        "galsph/hydro/density.py", "lx[nl, :] = 0.0\n                            nl += 1",
+        "lx[nl, :] = 0.0", (K,)),
     "Hernquist field with (r + a)^3": Mutant(
         "physics/potentials.py", "f = -GM / (r * (r + a) ** 2)", "f = -GM / (r * (r + a) ** 3)",
         (P,)),

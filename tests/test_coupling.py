@@ -88,7 +88,8 @@ def test_a_heating_rate_becomes_exactly_that_thermal_energy(scheme):
 
 class Churn(Module):
     """Every `every`-th step: converts some active gas to stars, spawns half-mass star children
-    of others, removes some stars (test module; keyed random numbers)."""
+    of others, removes some stars, decouples and recouples some gas (test module; keyed random
+    numbers)."""
     NAME = "churn"
     SCHEMA = {"on": Key("bool", False), "every": Key("int", 4, min=1, max=100)}
     FIELDS = {"generation": Field(np.float64, (), "Generation", ptypes=(0, 4))}
@@ -113,6 +114,8 @@ class Churn(Module):
         ctx.spawn(parents, 0.5 * ctx.mass(parents), 4,
                   {"generation": ctx.field("generation", parents) + 1})
         ctx.remove(star[us < 0.2])
+        ctx.decouple(gas[(ug >= 0.04) & (ug < 0.07)])
+        ctx.decouple(gas[(ug >= 0.07) & (ug < 0.09)], on=False)
         ctx.kick(gas[ug > 0.98], np.full((int(np.sum(ug > 0.98)), 3), 0.01))
         self.events_done += 1
 
@@ -160,6 +163,7 @@ def test_appended_removed_converted_particles_restart_bit_exactly(tmp_path, chur
         assert len(np.unique(ids)) == len(ids) and ids.max() > first.ids.max()   # new ids
         assert meta["integrator"]["next_id"] > ids.max()
         assert np.any(arrays["extra/generation"] == 1)
+        assert np.any(arrays["particles/decoupled"])
         with h5py.File(full / "output" / "snapshot_002.hdf5") as f:   # a module's dataset
             assert np.any(f["PartType4/Generation"][...] == 1)
         split = tmp_path / "split"
@@ -170,3 +174,127 @@ def test_appended_removed_converted_particles_restart_bit_exactly(tmp_path, chur
     finally:
         numba.set_num_threads(before)
     _assert_same_run(full, split)
+
+
+
+class Launcher(Module):
+    """At the first events, decouples the gas particle `pid` and kicks it by dv (or, with
+    remove, takes it out of the run); puts it back after t_back (test module)."""
+    NAME = "launcher"
+
+    def __init__(self, pid, dv, t_back, remove=False):
+        self.pid, self.dv, self.t_back, self.remove = pid, dv, t_back, remove
+        self.launched = False
+
+    def events(self, ctx, rows):
+        me = rows[ctx.ids(rows) == self.pid]
+        if not me.size:
+            return
+        if self.remove:
+            ctx.remove(me)
+        elif not self.launched:
+            ctx.decouple(me)
+            ctx.kick(me, np.array([[self.dv, 0.0, 0.0]]))
+            self.launched = True
+        elif ctx.time > self.t_back and ctx.decoupled(me)[0]:
+            ctx.decouple(me, on=False)
+
+
+def _seen_density(p, i, H, kid, sig):
+    """Brute-force sum_j m_j W(r_ij, H) over the non-decoupled gas and i itself (periodic box 1)."""
+    from galsph.kernels import kernel_values
+    d = p.pos - p.pos[i]
+    d -= np.round(d)
+    r = np.sqrt(np.sum(d * d, axis=1))
+    keep = ~p.decoupled
+    keep[i] = True
+    w, _, _ = kernel_values(r[keep], H, kid, 3, sig)
+    return float(np.sum(p.mass[keep] * w))
+
+
+def _by_id(p, name, skip):
+    order = np.argsort(p.ids)
+    order = order[p.ids[order] != skip]
+    return getattr(p, name)[order]
+
+
+@pytest.mark.parametrize("scheme", ["pressure-entropy", "density-entropy"])
+def test_a_decoupled_particle_has_no_hydro_interaction_until_it_is_put_back(scheme):
+    """A gas particle of a uniform gas at rest, decoupled and kicked to Mach 4: the rest of the
+    gas evolves as if it had been removed (positions, velocities and A to 1e-9; the gas closes
+    the hole it leaves); its own velocity and A do not change (no hydro force, no heating); the
+    gas's densities are sums over the seen particles only, its own keeps the self term.  Put
+    back, it is braked and heats the gas, and the total momentum is conserved."""
+    from galsph.kernels import KERNELS, sigma
+    m = 5
+    pos = lattice([0, 0, 0], [1, 1, 1], [m, m, m], "bcc")
+    n = len(pos)
+    period = np.ones(3)
+    c_s = np.sqrt(5.0 / 3.0 * 2.0 / 3.0)           # u = 1, gamma = 5/3
+    pid, dv, t_back = 37, 4.0 * c_s, 0.06
+    hp = HydroParams(scheme=scheme, dim=3, n_ngb=48.0)
+
+    def integrator(remove):
+        p = Particles.gas(pos, np.zeros((n, 3)), np.full(n, 1.0 / n), h=np.full(n, 0.4))
+        it = Integrator(p, Hydro(hp, period), period, courant=0.1, dt_max=0.01, dt_min=0.0,
+                        t_begin=0.0, modules=[Launcher(pid, dv, t_back, remove)])
+        it.start(u=np.ones(n))
+        return it
+
+    it, ref = integrator(False), integrator(True)
+    A0 = it.parts.A[0]
+    for x in (it, ref):
+        while x.t < t_back - 1e-12:
+            x.step(t_back)
+            p = x.parts
+            if x is it:
+                w = np.flatnonzero(p.ids == pid)[0]
+                assert p.decoupled[w] and np.sum(p.decoupled) == 1
+                np.testing.assert_allclose(p.vel[w], [dv, 0, 0], rtol=0, atol=1e-12 * dv)
+                assert abs(p.A[w] / A0 - 1) < 1e-12
+    p, q = it.parts, ref.parts
+    assert np.abs(_by_id(q, "vel", pid)).max() > 1e-3 * c_s            # the hole closes
+    for name, scale in (("pos", 1.0), ("vel", c_s), ("A", A0)):
+        np.testing.assert_allclose(_by_id(p, name, pid), _by_id(q, name, pid), rtol=0,
+                                   atol=1e-9 * scale, err_msg=name)
+    w = np.flatnonzero(p.ids == pid)[0]
+    others = np.flatnonzero(p.ids != pid)
+    kid, sig = KERNELS["cubic"], sigma(KERNELS["cubic"], 3)
+    d = p.pos - p.pos[w]
+    d -= np.round(d)
+    near = others[np.argsort(np.sum(d[others] ** 2, axis=1))[:4]]
+    for i in list(near) + [w]:       # all active at this sync (dt_max); w: with its self term
+        assert p.rho[i] == pytest.approx(_seen_density(p, i, p.h[i], kid, sig), rel=1e-10)
+    mom0 = np.sum(p.mass[:, None] * p.vel, axis=0)
+    while it.t < 2 * t_back - 1e-12:
+        it.step(2 * t_back)
+    p = it.parts
+    w = np.flatnonzero(p.ids == pid)[0]
+    assert not p.decoupled[w]
+    braking = p.mass[w] * (dv - p.vel[w, 0])
+    assert braking > 0.1 * p.mass[w] * dv                          # braked by the gas
+    assert np.max(p.A / A0) > 1.001                                # and heats it
+    # the gas takes up what it loses (to the individual steps' O(dt) asymmetry)
+    change = np.sum(p.mass[:, None] * p.vel, axis=0) - mom0
+    assert np.abs(change).max() < 0.1 * braking
+
+
+def test_module_fields_come_back_from_a_snapshot(tmp_path, churn_registered):
+    """A run --from-snapshot reads the modules' datasets of the snapshot back into their fields."""
+    full = tmp_path / "full"
+    _run(full, [])
+    src = full / "output" / "snapshot_001.hdf5"
+    with h5py.File(src) as f:
+        ids = np.concatenate([f[f"PartType{t}/ParticleIDs"][...] for t in (0, 4)])
+        gen = np.concatenate([f[f"PartType{t}/Generation"][...] for t in (0, 4)])
+    assert np.any(gen == 1)
+    again = tmp_path / "again"
+    again.mkdir()
+    shutil.copy(full / "config.toml", again / "config.toml")
+    Run(again, cli._overrides(["output.progress=false", "churn.on=true", "simulation.t_end=0.01",
+                              "output.times=[]"]),
+        from_snapshot=src, max_steps=1).execute()
+    with h5py.File(again / "output" / "snapshot_000.hdf5") as f:
+        ids2 = np.concatenate([f[f"PartType{t}/ParticleIDs"][...] for t in (0, 4)])
+        gen2 = np.concatenate([f[f"PartType{t}/Generation"][...] for t in (0, 4)])
+    np.testing.assert_array_equal(gen2[np.argsort(ids2)], gen[np.argsort(ids)])

@@ -151,7 +151,7 @@ class Hydro:
                          parts.h, active, self.period, p.dim, self.kid, self.sigma, self.kappa,
                          p.n_ngb, tol, p.h_min, self.h_max, p.h_max_iterations,
                          s.number, s.dn_dH, s.rho_sum, s.y, s.dy_dH, s.grad, s.h_status,
-                         p.viscosity == "cullen-dehnen", parts.ptype == 0)
+                         p.viscosity == "cullen-dehnen", parts.neighbour_mask())
         user_cap = self.h_max < self.h_periodic
         if user_cap:
             # a user cap: accept H = h_max, without grad-h term for those particles
@@ -211,7 +211,8 @@ class Hydro:
             div = self.physical_div_v(parts, frame)
         s = self.state(parts)
         x = s.x_density
-        gas = parts.ptype == 0
+        gas = parts.gas_mask()
+        seen = parts.neighbour_mask()
         bins = parts.time_bin[gas]
         track = bool(bins.size) and bool(bins.min() != bins.max())
         Z = self.scheme.coupling_weights(x, s.y, p.gamma)
@@ -226,11 +227,16 @@ class Hydro:
                    parts.time_bin, Z, active, self.period, p.dim, self.kid, self.sigma,
                    u, parts.P_bar, p.conductivity, hubble_a2, fac_mu,
                    parts.acc, s.du_visc, parts.v_sig, s.R, s.max_ngb_bin,
-                   s.min_inactive_bin, s.S, gas, track)
+                   s.min_inactive_bin, s.S, seen, track)
         if not track and bins.size:     # one bin b for all gas: the neighbour bins are b too
             b = bins[0]
             s.max_ngb_bin[active] = b
             s.min_inactive_bin[active] = 127 if np.all(active[gas]) else b
+        off = np.flatnonzero(active & ~seen & gas)    # decoupled: no hydro force or heating,
+        parts.acc[off] = 0.0                           # neither limits nor is limited
+        s.du_visc[off] = 0.0
+        s.max_ngb_bin[off] = 0
+        s.min_inactive_bin[off] = 127
         a = np.flatnonzero(active)
         parts.dAdt[a] = self.scheme.entropy_rate(s.du_visc[a], parts.A[a], parts.rho_bar[a],
                                                  s.y[a], s.S[a], p.gamma)

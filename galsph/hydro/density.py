@@ -33,9 +33,9 @@ HIT_H_MAX = 2
 @njit(cache=True, inline="always")
 def _local_list(xi, yi, zi, R, cj, cx, nc, exact, period, lj, lx, lk):
     """Candidates within R of particle i: lj (index), lx (dx, dy, dz, r^2); grows the buffers."""
-    if lj.shape[0] < nc:
-        lj = np.empty(nc, np.int64)
-        lx = np.empty((nc, 4))
+    if lj.shape[0] < nc + 1:                    # + 1: room for a self term
+        lj = np.empty(nc + 1, np.int64)
+        lx = np.empty((nc + 1, 4))
     R2 = R * R
     m = 0
     for k in range(nc):                         # distance scan, branch-free compaction
@@ -184,7 +184,8 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                      pos, vel, acc, mass, x, h, active, period,
                      dim, kernel, sigma, kappa, n_ngb, tol, h_min, h_max, max_iter,
                      n_out, dn_out, rho_out, y_out, dy_out, grad_out, status, with_acc, gas):
-    """Iterate H_i to kappa_d H^d n_i = N_ngb for active particles, then accumulate the sums."""
+    """Iterate H_i to kappa_d H^d n_i = N_ngb for active particles, then accumulate the sums
+    over the neighbours j with gas[j] (and i itself)."""
     for gi in prange(groups.shape[0]):
         group = groups[gi]
         s = tstart[group]
@@ -235,6 +236,10 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                             lk = np.empty(cj.shape[0], np.int64)
                         lj, lx, nl = _local_list(pos[i, 0], pos[i, 1], pos[i, 2], R, cj, cx,
                                                  nc, exact, period, lj, lx, lk)
+                        if not gas[i]:    # no one's neighbour (decoupled): its sums keep
+                            lj[nl] = i    # the self term
+                            lx[nl, :] = 0.0
+                            nl += 1
                     if iters[k] == 0:
                         # first try: all sums at once, kept if H is already converged
                         h[i] = H

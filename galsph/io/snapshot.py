@@ -279,15 +279,17 @@ def read_header(path) -> dict:
         return {str(k): _py(v) for k, v in f["Header"].attrs.items()}
 
 
-def read_snapshot(path):
+def read_snapshot(path, module_fields=()):
     """Read a snapshot into (Particles with gas first, header dict of python values).
 
     Reads galsph snapshots and GADGET/GIZMO HDF5 files of other tools: masses from `Masses` or
     the header `MassTable`; `InternalEnergy` goes to parts.extra["u"] (or, with the GADGET flag
     `Flag_Entropy_ICs` = 1, which means the block holds entropies, to parts.A), `Entropy` to
     parts.A.  Missing optional datasets leave zeros; header["present"] lists, per type, the
-    datasets the file has.  ValueError (naming the file) for a multi-file snapshot, a particle
-    type other than 0-5, a missing required dataset or a wrong shape.
+    datasets the file has.  module_fields: (name, galsph.coupling.Field) of the run's modules;
+    their datasets, where present, go to parts.extra[name] (zeros elsewhere).  ValueError
+    (naming the file) for a multi-file snapshot, a particle type other than 0-5, a missing
+    required dataset or a wrong shape.
     """
     path = os.fspath(path)
     with h5py.File(path, "r") as f:
@@ -345,6 +347,9 @@ def read_snapshot(path):
                         raise ValueError(f"{path}: missing dataset {gname}/{fld.name}{why}")
                     continue
                 load(fld.name, getattr(parts, fld.attr))
+            for name, fld in module_fields:
+                if t in fld.ptypes and fld.dataset and fld.dataset in grp:
+                    load(fld.dataset, parts.add_field(name, fld.shape, fld.dtype))
             if t == 0 and "InternalEnergy" in grp:
                 if entropy_ics and "Entropy" not in grp:
                     load("InternalEnergy", parts.A)
