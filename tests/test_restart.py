@@ -434,3 +434,19 @@ def test_gadget_ic_file_with_dark_matter_from_the_masstable(tmp_path):
     assert list(hdr["NumPart_ThisFile"][:2]) == [400, 50]
     np.testing.assert_array_equal(p.mass[p.ptype == 1], 0.02)
     assert np.all(p.h[p.ptype == 1] == 0) and np.all(p.h[p.ptype == 0] > 0)
+
+
+def test_a_checkpoint_without_the_decoupled_flag_restarts_the_same(tmp_path):
+    """A checkpoint written before the store had `decoupled` restarts with every particle
+    coupled and ends where the uninterrupted run does."""
+    sets = ["simulation.t_end=0.05"]
+    full = _copy("sod_1d", tmp_path / "full")
+    Run(full, _overrides(sets)).execute()
+    split = _copy("sod_1d", tmp_path / "split")
+    Run(split, _overrides(sets), max_steps=10).execute()
+    path = ckpt.checkpoints(split / "output" / "restart")[0]
+    arrays, meta = ckpt.read_checkpoint(path)
+    del arrays["particles/decoupled"]
+    ckpt.write_checkpoint(path, arrays, meta)
+    Run(split, _overrides(sets), restart=True).execute()
+    _assert_same_run(full, split)
