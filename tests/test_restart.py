@@ -450,3 +450,20 @@ def test_a_checkpoint_without_the_decoupled_flag_restarts_the_same(tmp_path):
     ckpt.write_checkpoint(path, arrays, meta)
     Run(split, _overrides(sets), restart=True).execute()
     _assert_same_run(full, split)
+
+
+@pytest.mark.parametrize("problem", ["evrard", "zeldovich"])
+def test_a_run_does_not_depend_on_the_thread_count(tmp_path, problem):
+    """The same run with 1 and 2 numba threads ends in byte-identical state (gather-form sums,
+    no reductions whose order depends on the threads), tree gravity and comoving TreePM too."""
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 numba threads")
+    name, sets = PROBLEMS[problem]
+    before = numba.get_num_threads()
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            Run(_copy(name, tmp_path / str(threads)), _overrides(sets)).execute()
+    finally:
+        numba.set_num_threads(before)
+    _assert_same_run(tmp_path / "1", tmp_path / "2")
