@@ -42,6 +42,29 @@ def _snapshots_or_exit(rundir):
     return runs
 
 
+def _save(fig, path):
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    pyplot().close(fig)
+    print(f"plot written to {path}")
+
+
+def _radial_report(rundir):
+    """(rundir, config, last snapshots, figure, axes) of a radial density report."""
+    rundir = Path(rundir)
+    runs = _snapshots_or_exit(rundir)
+    fig, ax = pyplot().subplots(figsize=(7, 4.8))
+    return rundir, _read_config(rundir), runs, fig, ax
+
+
+def _radial_density_axes(ax, title):
+    ax.set_xlabel("r")
+    ax.set_ylabel(r"density $\rho$")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.set_title(title)
+
+
 def _read_config(rundir):
     with open(Path(rundir) / "config.toml", "rb") as f:
         return tomllib.load(f)
@@ -72,15 +95,10 @@ def riemann_report(rundir, window=(0.6, 1.5), png="profile.png", reference_csv=N
 
 def sedov_report(rundir, png="profile.png"):
     """Shock radius (peak of the binned density) of each scheme vs xi0 (E t^2/rho)^(1/5)."""
-    rundir = Path(rundir)
-    cfg = _read_config(rundir)
-    ics = cfg["ics"]
-    gamma = cfg.get("hydro", {}).get("gamma", 5.0 / 3.0)
+    rundir, cfg, runs, fig, ax = _radial_report(rundir)
+    ics, gamma = cfg["ics"], cfg.get("hydro", {}).get("gamma", 5.0 / 3.0)
     dim = cfg["simulation"].get("dimensions", 3)
     E, rho0 = ics["energy"], ics.get("rho", 1.0)
-    runs = _snapshots_or_exit(rundir)
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.8))
     out = {}
     for c, (name, snap) in zip(COLOURS, runs.items()):
         parts, hdr = read_snapshot(snap)
@@ -100,29 +118,17 @@ def sedov_report(rundir, png="profile.png"):
     rr = np.linspace(1e-4, 0.5, 1000)
     prof = sedov_profile(rr, t, E, rho0, gamma, dim)
     ax.plot(rr, prof["rho"], "k-", lw=1.2, label="Sedov-Taylor")
-    ax.set_xlabel("r")
-    ax.set_ylabel(r"density $\rho$")
     ax.set_xlim(0, 0.5)
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    ax.set_title(f"Sedov blast, t = {t:.3g}, E = {E:g}, gamma = {gamma:.4g}")
-    fig.tight_layout()
-    fig.savefig(rundir / png, dpi=120)
-    plt.close(fig)
-    print(f"plot written to {rundir / png}")
+    _radial_density_axes(ax, f"Sedov blast, t = {t:.3g}, E = {E:g}, gamma = {gamma:.4g}")
+    _save(fig, rundir / png)
     return out
 
 
 def noh_report(rundir, png="profile.png"):
     """Print the Noh metrics of each output directory's last snapshot and plot rho(r)."""
-    rundir = Path(rundir)
-    cfg = _read_config(rundir)
-    ics = cfg["ics"]
-    gamma = cfg.get("hydro", {}).get("gamma", 5.0 / 3.0)
+    rundir, cfg, runs, fig, ax = _radial_report(rundir)
+    ics, gamma = cfg["ics"], cfg.get("hydro", {}).get("gamma", 5.0 / 3.0)
     rho0, v0 = ics.get("rho", 1.0), ics.get("v", 1.0)
-    runs = _snapshots_or_exit(rundir)
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.8))
     out = {}
     for c, (name, snap) in zip(COLOURS, runs.items()):
         parts, hdr = read_snapshot(snap)
@@ -142,15 +148,8 @@ def noh_report(rundir, png="profile.png"):
     ax.plot(rr, noh_density(rr, t, dim, rho0, v0, gamma), "k-", lw=1.2, label="exact")
     ax.set_xlim(0, 0.5)
     ax.set_ylim(0, 1.3 * rho0 * ((gamma + 1) / (gamma - 1)) ** dim)
-    ax.set_xlabel("r")
-    ax.set_ylabel(r"density $\rho$")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    ax.set_title(f"Noh implosion, {dim}D, t = {t:.3g}, gamma = {gamma:.4g}")
-    fig.tight_layout()
-    fig.savefig(rundir / png, dpi=120)
-    plt.close(fig)
-    print(f"plot written to {rundir / png}")
+    _radial_density_axes(ax, f"Noh implosion, {dim}D, t = {t:.3g}, gamma = {gamma:.4g}")
+    _save(fig, rundir / png)
     return out
 
 
@@ -201,10 +200,7 @@ def evrard_report(rundir, png="profile.png"):
     axes[1, 1].grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
     fig.suptitle(f"Evrard collapse at t = {hdr['Time']:.3g}")
-    fig.tight_layout()
-    fig.savefig(rundir / png, dpi=120)
-    plt.close(fig)
-    print(f"plot written to {rundir / png}")
+    _save(fig, rundir / png)
     return out
 
 
@@ -243,10 +239,7 @@ def equilibrium_report(rundir, png="profile.png"):
     ax2.set_ylabel(r"$E/E_0$")
     ax2.grid(alpha=0.3)
     fig.suptitle(f"Collisionless equilibrium, N = {parts.n}")
-    fig.tight_layout()
-    fig.savefig(rundir / png, dpi=120)
-    plt.close(fig)
-    print(f"plot written to {rundir / png}")
+    _save(fig, rundir / png)
     return {"max_radius_change": float(np.max(np.abs(rel))), "max_dE": dE}
 
 
