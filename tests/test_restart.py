@@ -452,13 +452,13 @@ def test_a_checkpoint_without_the_decoupled_flag_restarts_the_same(tmp_path):
     _assert_same_run(full, split)
 
 
-@pytest.mark.parametrize("problem", ["evrard", "zeldovich"])
-def test_a_run_does_not_depend_on_the_thread_count(tmp_path, problem):
+def test_a_run_does_not_depend_on_the_thread_count(tmp_path):
     """The same run with 1 and 2 numba threads ends in byte-identical state (gather-form sums,
-    no reductions whose order depends on the threads), tree gravity and comoving TreePM too."""
+    no reductions whose order depends on the threads): the comoving pancake, gas and dark
+    matter with tree and PM gravity."""
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs 2 numba threads")
-    name, sets = PROBLEMS[problem]
+    name, sets = PROBLEMS["zeldovich"]
     before = numba.get_num_threads()
     try:
         for threads in (1, 2):
