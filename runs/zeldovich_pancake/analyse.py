@@ -8,10 +8,8 @@ and writes pancake.png: density, velocity and temperature against x at every sna
 analytic curves before the caustic (galsph/exact/zeldovich.py).
 
 At 32^3 the gas meets the 2 % at z = 3 and 2; by z = 1.5 the pancake's core (|x| < 4 Mpc/h,
-exact peak density 5) is as thin as a kernel, and the viscosity shocks it there before the
-caustic (T 10^4-10^6 times the adiabatic value in the core, density 5-10 % low).  A finer
-lattice moves that onset closer to z = 1: `galsph run runs/zeldovich_pancake --set
-ics.resolution=64` (8x the particles and about 16x the time of the 32^3 run).
+exact peak density 5) is shocked before the caustic (T 10^4-10^6 times the adiabatic value in
+the core, density 5-10 % low), which the 16^3 version is not (README, Comoving integration).
 """
 import subprocess
 import sys
