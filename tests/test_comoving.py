@@ -96,7 +96,8 @@ def test_constant_comoving_volume_and_yt(tmp_path):
 def test_comoving_run_continues_from_its_snapshot(tmp_path):
     """--from-snapshot of a comoving snapshot: the start at its a, velocities back to p; the
     pancake's velocities then match the continued run's reference to its first step."""
-    sets = ["ics.resolution=8", "cosmology.z_end=40.0", "output.redshifts=[60.0]"]
+    sets = ["ics.resolution=8", "cosmology.z_end=40.0", "output.redshifts=[60.0]",
+            "time.dt_max=0.05"]
     snaps = _run("zeldovich_pancake", tmp_path / "a", sets)
     mid, hm = read_snapshot(snaps[1])
     assert hm["Redshift"] == pytest.approx(60.0)
