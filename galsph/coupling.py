@@ -15,7 +15,9 @@ registered there by its config section name (`galsph.physics.MODULES`), and impl
                               du/dt into dA/dt with the scheme's exact entropy rate
     events(ctx, rows)         after the closing kick: ctx.kick (velocity change), ctx.convert
                               (type change), ctx.spawn (new particles), ctx.remove,
-                              ctx.decouple (take gas out of the hydro, or put it back)
+                              ctx.decouple (take gas out of the hydro, or put it back),
+                              ctx.set_u (a jump of the thermal energy); ctx.dt is then the
+                              length of the step each row begins
     state() -> dict           what it carries between steps (arrays), saved under NAME
     restore(dict)
 
@@ -131,7 +133,7 @@ class StepContext:
         self.dt, self.acc_ext, self.du_dt = dt, acc_ext, du_dt
         self.period = period
         self.kicks, self.conversions, self.removals, self.spawns = [], [], [], []
-        self.couplings = []
+        self.couplings, self.jumps = [], []
 
     # -- the state of the rows (copies; physical units) ------------------------------------
     def ids(self, rows):
@@ -159,6 +161,14 @@ class StepContext:
         """Physical specific internal energy A rho_bar^(gamma-1) / (gamma-1)."""
         g = self.gamma
         return self._p.A[rows] * (self._p.rho_bar[rows] / self.a ** 3) ** (g - 1.0) / (g - 1.0)
+
+    def u_begin(self, rows):
+        """Physical u where the rates now computed start to act, the middle of the step just
+        ended (A_full), at the present density: an implicit source term solves from it over
+        dt[rows]."""
+        g = self.gamma
+        return (self._p.A_full[rows] * (self._p.rho_bar[rows] / self.a ** 3) ** (g - 1.0)
+                / (g - 1.0))
 
     def temperature(self, rows, mu):
         """T = (gamma - 1) mu m_H u / k_B (K) for the mean molecular weight mu."""
@@ -188,6 +198,12 @@ class StepContext:
 
     def remove(self, rows):
         self.removals.append(np.asarray(rows))
+
+    def set_u(self, rows, u):
+        """Set the gas rows' physical specific energy now: a jump of A at the present rho_bar
+        (GADGET-2's cooling; in P-SPH the neighbours' pressures feel it at once, psph.md §6.2,
+        so rates are the default way in)."""
+        self.jumps.append((np.asarray(rows), np.asarray(u, dtype=np.float64)))
 
     def decouple(self, rows, on=True):
         """Take gas rows out of the hydro (on=True: no hydro force or heating, no one's

@@ -281,6 +281,7 @@ class Integrator:
         p.v_sig[:] = 2.0 * p.c
         gas = self.gas
         everyone = np.ones(p.n, np.bool_)
+        p.A_full[:] = p.A                       # where the first rates start (ctx.u_begin)
         self._forces(everyone, gas, np.zeros(p.n), density=False)   # density: init_entropy
         if self.u_min > 0:
             p.A[gas] = np.maximum(p.A[gas], self.hydro.entropy_floor(p, gas, self._u_min_c()))
@@ -603,12 +604,17 @@ class Integrator:
         return float(self.cosmology.time(self.t))
 
     def _apply_events(self, ia):
-        """The modules' events of the particles that just completed a step; a change of the
-        store's size re-sorts it and rebuilds the tree."""
+        """The modules' events of the particles that just completed a step (ctx.dt: the length
+        of the step each begins); a change of the store's size re-sorts it and rebuilds the
+        tree."""
         p = self.parts
-        ctx = self._context()
+        ctx = self._context(self.physical_time(self.t, self.t + self.timeline.dt(p.time_bin)))
         for m in self.modules:
             m.events(ctx, ia)
+        for rows, u in ctx.jumps:               # A jumps at rho_bar, A_full keeps its kick
+            A = self.hydro.entropy_floor(p, rows, u * self._u_factor())
+            p.A_full[rows] += A - p.A[rows]
+            p.A[rows] = A
         for rows, dv in ctx.kicks:              # p = a v_pec, after the opening kick
             p.vel[rows] += self.a * dv
             p.vel_full[rows] += self.a * dv

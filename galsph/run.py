@@ -177,7 +177,9 @@ def make_modules(cfg, dim, box, s) -> dict:
     from galsph.physics import MODULES      # registry read by the run layer only (DESIGN §1)
     setup = {"dim": dim, "box": box, "G_physical": units.G_CODE,
              "periodic": bool(s.period.any()), "comoving": s.cosmology is not None,
-             "t_begin": s.span[0], "t_end": s.span[1]}
+             "t_begin": s.span[0], "t_end": s.span[1], "gamma": s.hydro_params.gamma,
+             "u_min": s.u_min, "rundir": str(Path(cfg.file).parent),
+             "cosmology": dict(cfg.section("cosmology")) if s.cosmology is not None else None}
     out = {}
     for name, module in MODULES.items():
         try:
@@ -340,6 +342,8 @@ def write_run_snapshot(path, s: Setup, integ: Integrator, extra_header=None) -> 
         c = cfg.section("cosmology")
         cosmo = {k: c[k] for k in ("Omega0", "OmegaLambda", "OmegaBaryon", "HubbleParam")}
         cosmo["Omega_Radiation"] = s.cosmology.Omega_radiation
+    flags = {"Flag_Cooling": 1} if "cooling" in s.modules else {}
+    extra_header = flags | (extra_header or {})
     write_snapshot(path, integ.parts, time=integ.a if comoving else integ.t, box_size=s.box,
                    dimensions=s.hydro_params.dim, gamma=s.hydro_params.gamma,
                    scheme=s.hydro_params.scheme, kernel=s.hydro_params.kernel, params=params,

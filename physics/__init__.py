@@ -9,8 +9,9 @@ over a step (psph.md §6.2).
 from __future__ import annotations
 
 from . import cosmology
+from .cooling import Cooling
 from .potentials import ExternalPotential
 from .turbulence import Driving
 
-MODULES = {m.NAME: m for m in (ExternalPotential, Driving)}
+MODULES = {m.NAME: m for m in (Cooling, ExternalPotential, Driving)}
 SECTIONS = {cosmology.NAME: cosmology.SCHEMA} | {m.NAME: m.SCHEMA for m in MODULES.values()}
