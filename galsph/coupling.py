@@ -11,8 +11,11 @@ registered there by its config section name (`galsph.physics.MODULES`), and impl
                               must be ..." for values that only fail together
     timestep(ctx, rows)       physical dt limit of those rows (array), or None
     rates(ctx, rows)          adds to ctx.acc_ext[rows] (physical peculiar acceleration) and
-                              ctx.du_dt[rows] (physical specific energy rate); the core turns
-                              du/dt into dA/dt with the scheme's exact entropy rate
+                              ctx.du_dt[rows] (physical specific energy rate) that act over
+                              ctx.dt[rows] from ctx.u_begin(rows); the core turns du/dt into
+                              dA/dt with the scheme's exact entropy rate.  Called after the
+                              force pass (over the step just ended, from its middle), and again
+                              for rows whose next step differs (over its opening half, from now)
     events(ctx, rows)         after the closing kick: ctx.kick (velocity change), ctx.convert
                               (type change), ctx.spawn (new particles), ctx.remove,
                               ctx.decouple (take gas out of the hydro, or put it back),
@@ -125,13 +128,14 @@ class StepContext:
     active particle's step (rates act over it);  acc_ext, du_dt: the module rates, physical."""
 
     def __init__(self, parts, *, t, time, a, H, step, seed, gamma, dt, acc_ext, du_dt,
-                 period):
+                 period, begin=None):
         self._p = parts
         self.t, self.time, self.a, self.H = t, time, a, H
         self.z = 1.0 / a - 1.0
         self.step, self.seed, self.gamma = step, seed, gamma
         self.dt, self.acc_ext, self.du_dt = dt, acc_ext, du_dt
         self.period = period
+        self._begin = parts.A_full if begin is None else begin
         self.kicks, self.conversions, self.removals, self.spawns = [], [], [], []
         self.couplings, self.jumps = [], []
 
@@ -163,11 +167,11 @@ class StepContext:
         return self._p.A[rows] * (self._p.rho_bar[rows] / self.a ** 3) ** (g - 1.0) / (g - 1.0)
 
     def u_begin(self, rows):
-        """Physical u where the rates now computed start to act, the middle of the step just
-        ended (A_full), at the present density: an implicit source term solves from it over
-        dt[rows]."""
+        """Physical u where the rates now computed start to act, at the present density: the
+        middle of the step just ended (A_full), or now when a rate is solved again for a new
+        step's opening half; an implicit source term solves from it over dt[rows]."""
         g = self.gamma
-        return (self._p.A_full[rows] * (self._p.rho_bar[rows] / self.a ** 3) ** (g - 1.0)
+        return (self._begin[rows] * (self._p.rho_bar[rows] / self.a ** 3) ** (g - 1.0)
                 / (g - 1.0))
 
     def temperature(self, rows, mu):

@@ -233,6 +233,7 @@ class Integrator:
         self.step_count = 0
         self.tree = None
         self.updates = 0             # particle updates done (one = density + force of one particle)
+        self.e_closed = 0.0          # energy the modules added over completed steps (e_sources)
         self.active_since_build = 0
         self.last = {}               # statistics of the last step, for timesteps.csv
 
@@ -451,6 +452,7 @@ class Integrator:
         mb = np.zeros(p.n, np.int64)
         ts.neighbour_max_bin(*treemod.walk_args(self.tree, wake), p.pos, p.h, p.time_bin, wake,
                              self.period, self.seen, mb)
+        self._sources_closed(np.flatnonzero(wake), False)
         old_bin = p.time_bin[wake].astype(np.int64)
         b = ts.align_to(np.maximum(mb[wake] - ts.LIMITER_DELTA, old_bin + 1), self.ti)
         # their new opening kick starts from the predicted v and A of now (drift_predict), i.e.
@@ -467,8 +469,50 @@ class Integrator:
              *self._tables, p.vel, p.vel_full, p.acc, p.acc_grav, p.acc_pm, p.acc_ext, p.A,
              p.A_full, p.dAdt, A_min, close)
 
+    # energy the modules' rates added: e_closed over completed (half) steps, and for a step under
+    # way m du/dt (t - t_0) with the rate of its opening kick, as the prediction has it (to
+    # first order: the factor-2 limit of a kick and the floor are not counted)
+    def _t0(self, sel):
+        tl = self.timeline
+        return tl.t_begin + tl.T * (self.parts.ti_begin[sel] / float(ts.TICKS))
+
+    def _sources_closed(self, sel, close):
+        """e_closed += what the rows' step so far added: to now (a woken step), or over the
+        whole step at its closing kick (the opening half at the old rate, the closing half at
+        the new one)."""
+        p = self.parts
+        if "du_open" not in p.extra:
+            return
+        t0 = self._t0(sel)
+        m = p.mass[sel]
+        if close:
+            half = 0.5 * self.timeline.dt(p.time_bin[sel])
+            e = m * (p.extra["du_open"][sel] * self.physical_time(t0, t0 + half)
+                     + p.extra["du_src"][sel] * self.physical_time(t0 + half, t0 + 2.0 * half))
+        else:
+            e = m * p.extra["du_open"][sel] * self.physical_time(t0, np.full(len(sel), self.t))
+        self.e_closed += float(np.sum(e))
+        p.extra["du_open"][sel] = 0.0
+
+    @property
+    def e_sources(self):
+        """Energy the modules' rates and jumps added since the start (physical)."""
+        p = self.parts
+        if "du_open" not in p.extra:
+            return self.e_closed
+        on = np.flatnonzero(p.extra["du_open"])
+        if not len(on):
+            return self.e_closed
+        return self.e_closed + float(np.sum(p.mass[on] * p.extra["du_open"][on] * self.physical_time(
+            self._t0(on), np.full(len(on), self.t))))
+
     def _open_kick(self, sel):
-        """Opening half kick of the particles sel (index array)."""
+        """Opening half kick of the particles sel (index array), after the module rates of the
+        rows whose new step is not the one their rates were solved over (_resolve_rates)."""
+        p = self.parts
+        if "du_src" in p.extra:
+            self._resolve_rates(sel)
+            p.extra["du_open"][sel] = p.extra["du_src"][sel]
         self._kick(sel, np.zeros(0), False)
 
     def _close_kick(self, sel):
@@ -479,6 +523,7 @@ class Integrator:
             A_min = np.zeros(len(sel))
             g = p.ptype[sel] == 0
             A_min[g] = self.hydro.entropy_floor(p, sel[g], self._u_min_c())
+        self._sources_closed(sel, True)
         self._kick(sel, A_min, True)
 
     def _drift(self, t_next, inactive):
@@ -559,6 +604,45 @@ class Integrator:
             self._apply_events(ia)
         return dt
 
+    def _resolve_rates(self, sel):
+        """A module rate solved over a step dt_src from the middle of the step just ended acts
+        over the span to the middle of the next: where the next step is another (a new bin, a
+        woken particle, the start of a run or a segment) the rows' module rates are solved
+        again, from now over the opening half (ctx.u_begin = the present u)."""
+        p = self.parts
+        t0 = np.full(len(sel), self.t)
+        half = self.physical_time(t0, t0 + 0.5 * self.timeline.dt(p.time_bin[sel]))
+        redo = sel[np.abs(p.extra["dt_src"][sel] - 2.0 * half) > 1e-12 * half]
+        if not len(redo):
+            return
+        step = np.zeros(p.n)
+        step[redo] = half[np.abs(p.extra["dt_src"][sel] - 2.0 * half) > 1e-12 * half]
+        p.acc_ext[redo] = 0.0
+        p.dAdt[redo] -= p.extra["dAdt_src"][redo]
+        self._module_rates(redo, step, begin=p.A)
+
+    def _module_rates(self, ia, step_dt, begin=None):
+        """acc_ext and dA/dt of the modules' rates for the rows ia, each over step_dt from
+        ctx.u_begin (the middle of the step just ended, or `begin`)."""
+        p = self.parts
+        ctx = self._context(step_dt, begin)
+        for m in self.modules:
+            m.rates(ctx, ia)
+        g = ia[p.ptype[ia] == 0]
+        if "du_src" not in p.extra:
+            for name in ("du_src", "du_open", "dt_src", "dAdt_src", "dA_du"):
+                p.add_field(name, (), np.float64)
+        if begin is None:       # dA/dt per physical du/dt of the force pass's state (linear);
+            # a rate solved again after the closing kick keeps it: its A and the density pass's
+            # sums (P-SPH's y, S) no longer belong together
+            p.extra["dA_du"][g] = self.hydro.entropy_rate(p, g, np.full(len(g), self.a ** (
+                0.5 * (9.0 * self.gamma - 7.0))))
+        p.extra["du_src"][ia] = ctx.du_dt[ia]
+        p.extra["dt_src"][ia] = step_dt[ia]
+        p.extra["dAdt_src"][ia] = 0.0
+        p.extra["dAdt_src"][g] = p.extra["dA_du"][g] * ctx.du_dt[g]
+        p.dAdt[g] += p.extra["dAdt_src"][g]
+
     def _forces(self, active, active_gas, step_dt, density=True):
         """Density and force passes of the active gas, gravity and the source terms of the
         active particles (hydro, gravity, PM and external accelerations in their own arrays);
@@ -576,17 +660,12 @@ class Integrator:
         self._gravity(active)
         p.acc_ext[ia] = 0.0
         if self.modules:
-            ctx = self._context(step_dt)
-            for m in self.modules:
-                m.rates(ctx, ia)
-            g = ia[p.ptype[ia] == 0]
-            if np.any(ctx.du_dt[g]):            # physical du/dt -> (dA/dt)_c (hydro/__init__.py)
-                du_c = ctx.du_dt[g] * self.a ** (0.5 * (9.0 * self.gamma - 7.0))
-                p.dAdt[g] += self.hydro.entropy_rate(p, g, du_c)
+            self._module_rates(ia, step_dt)
         return ia
 
-    def _context(self, step_dt=None):
-        """The modules' view of the step now (galsph.coupling.StepContext)."""
+    def _context(self, step_dt=None, begin=None):
+        """The modules' view of the step now (galsph.coupling.StepContext); begin: the entropies
+        ctx.u_begin reads (default A_full)."""
         p = self.parts
         if getattr(self, "_du_dt", None) is None or self._du_dt.shape[0] != p.n:
             self._du_dt = np.zeros(p.n)
@@ -595,7 +674,8 @@ class Integrator:
                            H=float(self.cosmology.H(self.t)) if self.comoving else 0.0,
                            step=self.step_count, seed=self.seed, gamma=self.gamma,
                            dt=np.zeros(p.n) if step_dt is None else step_dt,
-                           acc_ext=p.acc_ext, du_dt=self._du_dt, period=self.period)
+                           acc_ext=p.acc_ext, du_dt=self._du_dt, period=self.period,
+                           begin=p.A_full if begin is None else begin)
 
     def _physical_now(self):
         """Physical time since the start of the run (t itself in physical time)."""
@@ -612,6 +692,7 @@ class Integrator:
         for m in self.modules:
             m.events(ctx, ia)
         for rows, u in ctx.jumps:               # A jumps at rho_bar, A_full keeps its kick
+            self.e_closed += float(np.sum(p.mass[rows] * (u - ctx.u(rows))))
             A = self.hydro.entropy_floor(p, rows, u * self._u_factor())
             p.A_full[rows] += A - p.A[rows]
             p.A[rows] = A
@@ -683,6 +764,7 @@ class Integrator:
         tl = self.timeline
         scalars = {"t": self.t, "ti": int(self.ti), "step_count": self.step_count,
                    "updates": self.updates, "active_since_build": self.active_since_build,
+                   "e_closed": self.e_closed,
                    "next_id": int(p.next_id),
                    "segment": None if tl is None else [tl.t_begin, tl.t_end]}
         return arrays, scalars
@@ -709,6 +791,7 @@ class Integrator:
         self.ti = int(scalars["ti"])
         self.step_count = scalars["step_count"]
         self.updates = scalars["updates"]
+        self.e_closed = scalars.get("e_closed", 0.0)
         self.active_since_build = scalars["active_since_build"]
         seg = scalars["segment"]
         self.timeline = None if seg is None else ts.Timeline(*seg)

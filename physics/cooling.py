@@ -70,7 +70,7 @@ T_CMB0 = 2.7255                       # K (Fixsen 2009)
 COMPTON = float((4.0 * unyt.physical_constants.sigma_thompson
                  * (4.0 * unyt.physical_constants.stefan_boltzmann_constant / unyt.c)
                  * unyt.kb * (T_CMB0 * unyt.K) ** 4 / (unyt.me * unyt.c)).in_cgs().value)
-LOG_T_MIN, LOG_T_MAX, N_T = 1.0, 9.0, 4001
+LOG_T_MIN, LOG_T_MAX, N_T = 1.0, 9.0, 8001   # 0.001 dex
 RATE_FLOOR = 1e-30                    # UV rates below this are zero (placeholders in tables)
 DATA = Path(__file__).parent / "data"
 # columns of the rate table
@@ -288,8 +288,33 @@ def _u_of(T, ne, gamma):
     return K_B * T * (1.0 + Y_HE + ne) / ((gamma - 1.0) * (1.0 + 4.0 * Y_HE) * M_H)
 
 
+SDIRK = 1.0 - 1.0 / math.sqrt(2.0)     # γ of the L-stable two-stage SDIRK (Alexander 1977)
+
+
 @njit(cache=True)
 def _solve(u0, nH, dt, ne0, tab, uvb, z, n_ss0, metallicity, gamma, u_min):
+    """u(dt) of du/dt = -(X n_H/m_H) Λ_net(u) at fixed n_H by the L-stable second-order SDIRK
+    of Alexander (1977), two backward-Euler stages of g dt (g = 1 - 1/sqrt 2):
+        v1 = u0 + g dt f(v1),   u* = u0 + (1 - g)/g (v1 - u0),   u(dt) = u* + g dt f(u(dt));
+    where the extrapolation u* falls below v1/2 or the result has passed an equilibrium (du/dt
+    changed sign: the exact solution of an autonomous equation never does; dt well beyond the
+    cooling time, where the second order has nothing to give) one backward-Euler step of dt.
+    Returns (u, T, n_e, n_H0, du/dt at u); dt = 0 gives the state of u0."""
+    if dt <= 0.0:
+        return _backward_euler(u0, nH, 0.0, ne0, tab, uvb, z, n_ss0, metallicity, gamma, u_min)
+    v1, T, ne, nH0, f1 = _backward_euler(u0, nH, SDIRK * dt, ne0, tab, uvb, z, n_ss0,
+                                         metallicity, gamma, u_min)
+    us = u0 + (1.0 - SDIRK) / SDIRK * (v1 - u0)
+    if us >= 0.5 * v1:
+        r = _backward_euler(us, nH, SDIRK * dt, ne, tab, uvb, z, n_ss0, metallicity, gamma,
+                            u_min)
+        if r[4] == 0.0 or (r[4] > 0.0) == (f1 > 0.0):
+            return r
+    return _backward_euler(u0, nH, dt, ne, tab, uvb, z, n_ss0, metallicity, gamma, u_min)
+
+
+@njit(cache=True)
+def _backward_euler(u0, nH, dt, ne0, tab, uvb, z, n_ss0, metallicity, gamma, u_min):
     """Backward Euler u = u0 - (X n_H/m_H) Λ_net(u) dt at fixed n_H: the root of
     F(T) = u(T) - u0 + (X n_H/m_H) Λ_net(T) dt nearest the present T (bracketed by factors 1.1,
     Illinois regula falsi in ln T, |Δu/u| <= 1e-6); dt = 0 gives the T of u0.  Returns
@@ -340,7 +365,7 @@ def _solve(u0, nH, dt, ne0, tab, uvb, z, n_ss0, metallicity, gamma, u_min):
     T = math.exp(s)
     u = _u_of(T, ne, gamma)
     if u < u_min:                         # the run's floor: the state of u_min
-        return _solve(u_min, nH, 0.0, ne, tab, uvb, z, n_ss0, metallicity, gamma, 0.0)
+        return _backward_euler(u_min, nH, 0.0, ne, tab, uvb, z, n_ss0, metallicity, gamma, 0.0)
     return u, T, ne, nH0, -X_H * nH / M_H * lam
 
 
@@ -429,7 +454,7 @@ class Cooling(Module):
 
     def _n_H(self, rho):
         """n_H in cm^-3 of the physical code density (h^2 in comoving runs)."""
-        return X_H * rho * units.UNIT_DENSITY_CGS * self.h ** 2 / M_H
+        return X_H * np.asarray(rho, dtype=np.float64) * units.UNIT_DENSITY_CGS * self.h ** 2 / M_H
 
     @property
     def _t_unit(self):

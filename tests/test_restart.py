@@ -31,6 +31,10 @@ PROBLEMS = {   # small versions of the run directories, individual timesteps (th
                                           "output.interval=0.1", "turbulence.acceleration=1.0",
                                           "gravity.on=true", "gravity.G=1",
                                           "gravity.softening={ gas = 0.1 }"]),
+    # cooling with a UV background (the electron abundances are solve guesses: checkpointed)
+    "sedov_cooling": ("sedov", ["ics.resolution=14", "simulation.t_end=0.01",
+                                "output.times=[0.004]", "cooling.on=true", 'cooling.uvb="fg09"',
+                                "cooling.redshift=2.0", "cooling.timestep_factor=0.1"]),
     # comoving: gas and dark matter, TreePM, the timeline in ln a
     # (dt_max large: the gravity criterion spreads the bins)
     "zeldovich": ("zeldovich_pancake", ["ics.resolution=8", "cosmology.z_end=30.0",
@@ -95,6 +99,8 @@ def test_restart_is_bit_exact(tmp_path, problem, threads):
         out = Run(split, _overrides(sets), max_steps=n_steps // 2).execute()
         assert out.stopped == f"--max-steps {n_steps // 2}"
         mid, meta = _final_state(split)      # stopped inside a segment, with bins that differ
+        if "cooling" in problem:
+            assert np.all(mid["extra/ElectronAbundance"][mid["particles/ptype"] == 0] > 0)
         assert meta["integrator"]["ti"] < 2 ** 56
         if not problem.startswith("turbulence"):     # (uniform gas: one bin for all)
             assert len(np.unique(mid["particles/time_bin"])) > 1
