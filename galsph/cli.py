@@ -72,6 +72,19 @@ def main(argv=None) -> int:
     i.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE")
     f = sub.add_parser("info", help="summarise a snapshot or checkpoint file")
     f.add_argument("file", type=Path)
+    c = sub.add_parser("cooling-curve", help="print (and plot) the net cooling rate "
+                       "Lambda/n_H^2 against T of gas in ionisation equilibrium")
+    c.add_argument("--nH", type=float, nargs="+", default=[1.0], metavar="N_H",
+                   help="hydrogen densities in cm^-3 (default 1)")
+    c.add_argument("--z", type=float, default=0.0, help="redshift of the UVB and the CMB")
+    c.add_argument("--uvb", default="none",
+                   help='"none" (default), "fg09", "hm12", "fg20" or a TREECOOL file')
+    c.add_argument("--recombination", choices=("cen92", "vf96"), default="cen92")
+    c.add_argument("--metallicity", type=float, default=0.0, help="in solar units")
+    c.add_argument("--self-shielding", action="store_true")
+    c.add_argument("--logT", type=float, nargs=3, default=[3.5, 8.5, 0.05],
+                   metavar=("MIN", "MAX", "STEP"), help="log10 T grid (default 3.5 8.5 0.05)")
+    c.add_argument("--plot", type=Path, metavar="FILE.png", help="also plot |Lambda|/n_H^2")
     args = ap.parse_args(argv)
 
     from .config import ConfigError
@@ -82,6 +95,8 @@ def main(argv=None) -> int:
             return _ics(args)
         if args.command == "validate":
             return _validate(args)
+        if args.command == "cooling-curve":
+            return _cooling_curve(args)
         return _info(args)
     except (ConfigError, ValueError) as exc:
         sys.stderr.write(f"galsph: {' '.join(str(exc).splitlines())}\n")     # one line
@@ -114,6 +129,47 @@ def _run(args):
         return 3
     last = f" (last: {out.written[-1].name})" if out.written else ""
     print(f"galsph: {len(out.written)} snapshots in {run.outdir}/{last}")
+    return 0
+
+
+def _cooling_curve(args):
+    """Λ_net/n_H^2 (erg cm^3 s^-1, > 0 cools) and n_e/n_H on a log T grid, one column pair per
+    density; optionally the plot of |Λ_net|/n_H^2 (solid: cooling, dashed: heating)."""
+    from .physics.cooling import cooling_curve
+    lo, hi, step = args.logT
+    if not (hi > lo and step > 0 and (hi - lo) / step <= 1e5):
+        raise ValueError(f"--logT {lo:g} {hi:g} {step:g}: must be MIN < MAX and 0 < STEP with "
+                         "at most 1e5 points")
+    if min(args.nH) <= 0 or args.z < 0 or args.metallicity < 0:
+        raise ValueError("--nH, --z, --metallicity: densities must be > 0, z and Z >= 0")
+    logT = np.arange(lo, hi + 0.5 * step, step)
+    curves = [cooling_curve(logT, n, args.z, args.uvb, args.recombination, args.metallicity,
+                            args.self_shielding) for n in args.nH]
+    head = "".join(f"  {'Lambda/nH^2 (nH=' + format(n, 'g') + ')':>24s}  {'ne/nH':>10s}"
+                   for n in args.nH)
+    print(f"# z = {args.z:g}, uvb = {args.uvb}, recombination = {args.recombination}, "
+          f"Z = {args.metallicity:g} Zsun{', self-shielding' if args.self_shielding else ''}")
+    print(f"{'log10T':>7s}{head}")
+    for k, x in enumerate(logT):
+        print(f"{x:7.3f}" + "".join(f"  {lam[k]:24.5e}  {ne[k]:10.4e}" for lam, ne in curves))
+    if args.plot:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(6.4, 4.4))
+        for n, (lam, _) in zip(args.nH, curves):
+            line, = ax.plot(logT, np.where(lam > 0, lam, np.nan), label=f"n_H = {n:g} cm$^{{-3}}$")
+            ax.plot(logT, np.where(lam < 0, -lam, np.nan), "--", color=line.get_color())
+        ax.set_yscale("log")
+        top = max(float(np.nanmax(np.abs(lam))) for lam, _ in curves)
+        ax.set_ylim(1e-4 * top, 2.0 * top)
+        ax.set_xlabel("log$_{10}$ T [K]")
+        ax.set_ylabel(r"$|\Lambda_{\rm net}|/n_{\rm H}^2$ [erg cm$^3$ s$^{-1}$]")
+        ax.set_title(f"z = {args.z:g}, UVB {args.uvb} (dashed: net heating)", fontsize=10)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=120)
+        plt.close(fig)
     return 0
 
 

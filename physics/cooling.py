@@ -192,59 +192,64 @@ def self_shielding_density(G_HI, f_bar):
 
 # -- the per-particle kernels (cgs) ---------------------------------------------------------------
 @njit(cache=True, inline="always")
-def _lookup(tab, T, k, i, w):
-    return tab[i, k] + w * (tab[i + 1, k] - tab[i, k])
-
-
-@njit(cache=True)
-def _species(ne, nH, c, G):
-    """(n_H0, n_H+, n_He0, n_He+, n_He++) per n_H at n_e (KWH eqs 33-38 in rate form; c: the
-    interpolated coefficients, G: the attenuated photo-ionisation rates); all neutral when no
-    process acts."""
-    f = ne * nH
-    rH = c[A_HP] * f
-    qH = c[G_H0] * f + G[0]
-    sH = rH + qH
+def _species(f, aH, a1, a2, bH, b0, b1, G0, G1, G2):
+    """(n_H0, n_H+, n_He0, n_He+, n_He++) per n_H at f = n_e n_H (KWH eqs 33-38 in rate form:
+    aH = α_H+, a1 = α_He+ + α_d, a2 = α_He++, b = the collisional ionisation rates, G = the
+    attenuated photo-ionisation rates); all neutral when no process acts."""
+    rH = aH * f
+    sH = rH + bH * f + G0
     nH0 = rH / sH if sH > 0.0 else 1.0
-    R1 = (c[A_HEP] + c[A_D]) * f
-    R2 = c[A_HEPP] * f
-    q0 = c[G_HE0] * f + G[1]
-    q1 = c[G_HEP] * f + G[2]
-    w0 = R1 * R2
+    R2 = a2 * f
+    q0 = b0 * f + G1
+    w0 = a1 * f * R2
     w1 = q0 * R2
-    w2 = q0 * q1
+    w2 = q0 * (b1 * f + G2)
     s = w0 + w1 + w2
     if not s > 0.0:
-        w0, s = 1.0, 1.0
-        w1 = w2 = 0.0
+        return nH0, 1.0 - nH0, Y_HE, 0.0, 0.0
     return nH0, 1.0 - nH0, Y_HE * w0 / s, Y_HE * w1 / s, Y_HE * w2 / s
 
 
 @njit(cache=True)
-def _electrons(nH, c, G, ne0):
-    """n_e per n_H of ionisation equilibrium at the coefficients c: the root of
-    ln n_e - ln(n_H+ + n_He+ + 2 n_He++)(n_e) (increasing) by Newton in ln n_e from ne0,
-    safeguarded by bisection, to 1e-10."""
-    if G[0] == 0.0 and G[1] == 0.0 and G[2] == 0.0:
-        s = _species(1.0, nH, c, G)          # collisional: independent of n_e
+def _electrons(nH, aH, a1, a2, bH, b0, b1, G0, G1, G2, ne0):
+    """n_e per n_H of ionisation equilibrium: the root of φ(x) = x - ln g(e^x), x = ln n_e,
+    g = n_H+ + n_He+ + 2 n_He++ (φ increases: g falls with n_e), by Newton with the analytic
+    φ' from ne0, safeguarded by bisection, to 1e-9."""
+    if G0 == 0.0 and G1 == 0.0 and G2 == 0.0:          # collisional: independent of n_e
+        s = _species(nH, aH, a1, a2, bH, b0, b1, 0.0, 0.0, 0.0)
         return s[1] + s[3] + 2.0 * s[4]
     lo = math.log(1e-30)
     hi = math.log(1.0 + 2.0 * Y_HE)
     x = math.log(min(max(ne0, 1e-20), 1.0 + 2.0 * Y_HE))
     for _ in range(100):
-        s = _species(math.exp(x), nH, c, G)
-        g = s[1] + s[3] + 2.0 * s[4]
-        phi = x - math.log(max(g, 1e-300))
+        ne = math.exp(x)
+        f = ne * nH
+        # g and dg/df: H+ = 1 - rH/sH, d/df = -aH G0 / sH^2; He charge (w1 + 2 w2)/s
+        rH = aH * f
+        sH = rH + bH * f + G0
+        gH = 1.0 - rH / sH
+        dgH = -aH * G0 / (sH * sH)
+        R2 = a2 * f
+        q0 = b0 * f + G1
+        q1 = b1 * f + G2
+        w0 = a1 * f * R2
+        w1 = q0 * R2
+        w2 = q0 * q1
+        sw = w0 + w1 + w2
+        d0 = 2.0 * a1 * a2 * f
+        d1 = a2 * (2.0 * b0 * f + G1)
+        d2 = b0 * q1 + q0 * b1
+        qw = w1 + 2.0 * w2
+        g = gH + Y_HE * qw / sw
+        dg = dgH + Y_HE * ((d1 + 2.0 * d2) * sw - qw * (d0 + d1 + d2)) / (sw * sw)
+        phi = x - math.log(g)
         if phi > 0.0:
             hi = x
         else:
             lo = x
-        if abs(phi) < 1e-10 or hi - lo < 1e-12:
+        if abs(phi) < 1e-9 or hi - lo < 1e-12:
             break
-        d = 1e-7
-        s = _species(math.exp(x + d), nH, c, G)
-        g1 = s[1] + s[3] + 2.0 * s[4]
-        dphi = (x + d - math.log(max(g1, 1e-300)) - phi) / d
+        dphi = 1.0 - f * dg / g                        # d ln g / d ln n_e = f g'(f) / g
         xn = x - phi / dphi if dphi > 0.0 else 0.5 * (lo + hi)
         if not lo < xn < hi:
             xn = 0.5 * (lo + hi)
@@ -260,23 +265,31 @@ def _state(T, nH, ne0, tab, uvb, z, n_ss0, metallicity):
     t = (lT - LOG_T_MIN) / (LOG_T_MAX - LOG_T_MIN) * (N_T - 1)
     i = min(int(t), N_T - 2)
     w = t - i
-    c = np.empty(14)
-    for k in range(14):
-        c[k] = _lookup(tab, T, k, i, w)
+    r0 = tab[i]
+    r1 = tab[i + 1]
+    aH = r0[A_HP] + w * (r1[A_HP] - r0[A_HP])
+    a1 = r0[A_HEP] + r0[A_D] + w * (r1[A_HEP] + r1[A_D] - r0[A_HEP] - r0[A_D])
+    a2 = r0[A_HEPP] + w * (r1[A_HEPP] - r0[A_HEPP])
+    bH = r0[G_H0] + w * (r1[G_H0] - r0[G_H0])
+    b0 = r0[G_HE0] + w * (r1[G_HE0] - r0[G_HE0])
+    b1 = r0[G_HEP] + w * (r1[G_HEP] - r0[G_HEP])
     f_ss = 1.0
     if n_ss0 > 0.0:                       # Rahmati et al. 2013 eq 14
         n_ss = n_ss0 * (T / 1e4) ** 0.17
         if nH > 0.01 * n_ss:
             x = nH / n_ss
             f_ss = 0.98 * (1.0 + x ** 1.64) ** -2.28 + 0.02 * (1.0 + x) ** -0.84
-    G = np.empty(3)
-    for k in range(3):
-        G[k] = uvb[k] * f_ss
-    ne = _electrons(nH, c, G, ne0)
-    nH0, nHp, nHe0, nHep, nHepp = _species(ne, nH, c, G)
-    lam = ne * (c[L_H0] * nH0 + c[L_HE0] * nHe0 + c[L_HEP] * nHep + c[L_HP] * nHp
-                + c[L_HEPP] * nHepp + c[L_FF] * (nHp + nHep + 4.0 * nHepp)
-                + metallicity * c[L_Z])
+    G0 = uvb[0] * f_ss
+    G1 = uvb[1] * f_ss
+    G2 = uvb[2] * f_ss
+    ne = _electrons(nH, aH, a1, a2, bH, b0, b1, G0, G1, G2, ne0)
+    nH0, nHp, nHe0, nHep, nHepp = _species(ne * nH, aH, a1, a2, bH, b0, b1, G0, G1, G2)
+    lam = 0.0
+    for k, n_s in ((L_H0, nH0), (L_HE0, nHe0), (L_HEP, nHep), (L_HP, nHp), (L_HEPP, nHepp)):
+        lam += (r0[k] + w * (r1[k] - r0[k])) * n_s
+    lam += (r0[L_FF] + w * (r1[L_FF] - r0[L_FF])) * (nHp + nHep + 4.0 * nHepp)
+    lam += metallicity * (r0[L_Z] + w * (r1[L_Z] - r0[L_Z]))
+    lam *= ne
     lam += COMPTON * (1.0 + z) ** 4 * (T - T_CMB0 * (1.0 + z)) * ne / nH
     heat = f_ss * (nH0 * uvb[3] + nHe0 * uvb[4] + nHep * uvb[5]) / nH
     return lam - heat, ne, nH0
@@ -316,8 +329,9 @@ def _solve(u0, nH, dt, ne0, tab, uvb, z, n_ss0, metallicity, gamma, u_min):
 @njit(cache=True)
 def _backward_euler(u0, nH, dt, ne0, tab, uvb, z, n_ss0, metallicity, gamma, u_min):
     """Backward Euler u = u0 - (X n_H/m_H) Λ_net(u) dt at fixed n_H: the root of
-    F(T) = u(T) - u0 + (X n_H/m_H) Λ_net(T) dt nearest the present T (bracketed by factors 1.1,
-    Illinois regula falsi in ln T, |Δu/u| <= 1e-6); dt = 0 gives the T of u0.  Returns
+    F(T) = u(T) - u0 + (X n_H/m_H) Λ_net(T) dt nearest the present T (bracketed from a first
+    step of the size the change would have at fixed Λ, then by factors 1.1; Illinois regula
+    falsi in ln T to |F| <= 1e-6 u, i.e. |Δu/u| <= 1e-6); dt = 0 gives the T of u0.  Returns
     (u, T, n_e, n_H0, du/dt at the solution); u >= u_min."""
     cf = X_H * nH / M_H * dt
     s_min = math.log(10.0 ** LOG_T_MIN)
@@ -327,12 +341,16 @@ def _backward_euler(u0, nH, dt, ne0, tab, uvb, z, n_ss0, metallicity, gamma, u_m
     lam, ne, nH0 = _state(math.exp(sb), nH, ne0, tab, uvb, z, n_ss0, metallicity)
     Fb = _u_of(math.exp(sb), ne, gamma) - u0 + cf * lam
     step = math.log(1.1)
+    # the first step: 1.5 times the change u = u0 - cf Λ would make with Λ held (at most 1.1)
+    first = min(1.5 * abs(Fb) / _u_of(math.exp(sb), ne, gamma), step)
     sa, Fa = sb, Fb
     for _ in range(1000):                 # bracket: walk away from the present T
         if Fb == 0.0:
             break
         sa, Fa = sb, Fb
-        sb = sb - step if Fa > 0.0 else sb + step
+        d = first if first > 1e-9 else step
+        first = 0.0
+        sb = sb - d if Fa > 0.0 else sb + d
         if sb <= s_min or sb >= s_max:
             sb = min(max(sb, s_min), s_max)
             lam, ne, nH0 = _state(math.exp(sb), nH, ne, tab, uvb, z, n_ss0, metallicity)
@@ -350,7 +368,7 @@ def _backward_euler(u0, nH, dt, ne0, tab, uvb, z, n_ss0, metallicity, gamma, u_m
             lam, ne, nH0 = _state(math.exp(s), nH, ne, tab, uvb, z, n_ss0, metallicity)
             u = _u_of(math.exp(s), ne, gamma)
             Fs = u - u0 + cf * lam
-            if abs(Fs) <= 1e-7 * u or abs(sb - sa) < 1e-7:
+            if abs(Fs) <= 1e-6 * u or abs(sb - sa) < 1e-7:
                 break
             if (Fs > 0.0) == (Fb > 0.0):
                 sb, Fb = s, Fs
