@@ -25,9 +25,7 @@ on the same (T, n_H, n_e guess = the solution): the cost of one evaluation.
 Hydro: bench/hydro.py's set-up (its `setup`: lattice, P-SPH, cubic kernel, Cullen-Dehnen) on
 the same N and --ngb, timed as its worker does, in a subprocess of its own (hidden --worker
 flag, JSON on stdout): a warm-up on 8^3 particles, one density call to converge h, then best of
---repeat density and force passes, D+F = N / (t_density + t_force).  (Its `build_tree` calls
-Hydro.reorder, gone since the store holds the scheme's state: the tree is built here as the
-integrator builds it, p.reorder + tree.build.)  The ratio column is the
+--repeat density and force passes, D+F = N / (t_density + t_force).  The ratio column is the
 cooling solve's time per update over the hydro's (the project's target: < 20 %).  Memory: peak
 RSS of this process (cooling only; the hydro's is its worker's) over N, as bench/hydro.py.
 """
@@ -56,13 +54,6 @@ def bench_hydro():
     return mod
 
 
-def build_tree(p, period):
-    """Morton sort of the store and the tree (galsph.integrator._sort_and_build)."""
-    from galsph import tree
-    p.reorder(tree.sort_order(p.pos, period))
-    return tree.build(p.pos, p.h, period)
-
-
 def hydro_worker(n, ngb, repeat):
     """bench/hydro.py's worker, reduced to the density and force passes."""
     import numba
@@ -75,7 +66,7 @@ def hydro_worker(n, ngb, repeat):
         p, hy, period = hb.setup(N, ngb)
         active = np.ones(p.n, dtype=bool)
         w = time.perf_counter()
-        t = build_tree(p, period)
+        t = hb.build_tree(p, hy, period)
         hy.density(p, t, active)                  # converges h
         tree.refit_hmax(t, p.h)
         if key is None:

@@ -73,7 +73,6 @@ def build_tree(p, hy, period):
     from galsph import tree
     order = tree.sort_order(p.pos, period)
     p.reorder(order)
-    hy.reorder(order)
     return tree.build(p.pos, p.h, period)
 
 

@@ -331,8 +331,8 @@ def _backward_euler(u0, nH, dt, ne0, tab, uvb, z, n_ss0, metallicity, gamma, u_m
     """Backward Euler u = u0 - (X n_H/m_H) Λ_net(u) dt at fixed n_H: the root of
     F(T) = u(T) - u0 + (X n_H/m_H) Λ_net(T) dt nearest the present T (bracketed from a first
     step of the size the change would have at fixed Λ, then by factors 1.1; Illinois regula
-    falsi in ln T to |F| <= 1e-6 u, i.e. |Δu/u| <= 1e-6); dt = 0 gives the T of u0.  Returns
-    (u, T, n_e, n_H0, du/dt at the solution); u >= u_min."""
+    falsi in ln T to |F| <= 1e-7 u: over a thousand steps the stopping errors add up); dt = 0
+    gives the T of u0.  Returns (u, T, n_e, n_H0, du/dt at the solution); u >= u_min."""
     cf = X_H * nH / M_H * dt
     s_min = math.log(10.0 ** LOG_T_MIN)
     s_max = math.log(10.0 ** LOG_T_MAX)
@@ -368,7 +368,7 @@ def _backward_euler(u0, nH, dt, ne0, tab, uvb, z, n_ss0, metallicity, gamma, u_m
             lam, ne, nH0 = _state(math.exp(s), nH, ne, tab, uvb, z, n_ss0, metallicity)
             u = _u_of(math.exp(s), ne, gamma)
             Fs = u - u0 + cf * lam
-            if abs(Fs) <= 1e-6 * u or abs(sb - sa) < 1e-7:
+            if abs(Fs) <= 1e-7 * u or abs(sb - sa) < 1e-7:
                 break
             if (Fs > 0.0) == (Fb > 0.0):
                 sb, Fb = s, Fs
@@ -514,14 +514,19 @@ class Cooling(Module):
         return rows[ctx.ptype(rows) == 0]
 
     def rates(self, ctx, rows):
-        """du/dt = (u_new - u_0)/Δt of the implicit solve over the step from u_0 at the start of
-        the rate's span (the instantaneous rate when Δt = 0, at the start of a run)."""
+        """du/dt = (u_new - u_0)/Δt of the implicit solve over ctx.dt from u_0 = ctx.u_begin (the
+        instantaneous rate when Δt = 0); with coupling = "instant" only the cooling time."""
         g = self._gas(ctx, rows)
-        if not len(g) or self.instant:
+        if not len(g):
+            return
+        ne = ctx.own("ElectronAbundance")
+        if self.instant:                    # the jumps are events: here only the cooling time
+            u, _, _, _, dudt = self.solve(ctx.u(g), ctx.rho(g), np.zeros(len(g)), ne[g],
+                                          self._z(ctx))
+            ctx.own("t_cool")[g] = _cooling_time(u, dudt)
             return
         u0 = ctx.u_begin(g)
         dt = ctx.dt[g]
-        ne = ctx.own("ElectronAbundance")
         u, T, ne_new, nH0, dudt = self.solve(u0, ctx.rho(g), dt, ne[g], self._z(ctx))
         ne[g] = ne_new
         ctx.own("NeutralHydrogenAbundance")[g] = nH0
@@ -545,8 +550,6 @@ class Cooling(Module):
         u, _, ne_new, nH0, dudt = self.solve(u, rho, np.zeros(len(g)), ne[g], z)
         ne[g] = ne_new
         ctx.own("NeutralHydrogenAbundance")[g] = nH0
-        if self.instant:
-            ctx.own("t_cool")[g] = _cooling_time(u, dudt)
 
     def timestep(self, ctx, rows):
         """dt <= timestep_factor u / |du/dt| for the gas rows."""

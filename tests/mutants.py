@@ -43,6 +43,7 @@ H, T, P = "tests/test_hydro.py", "tests/test_timestep.py", "tests/test_physics.p
 L = "tests/test_lagrangian.py"
 C = "tests/test_comoving.py"
 K = "tests/test_coupling.py"
+CO = "tests/test_cooling.py"
 
 MUTANTS = {
     "grad-h factor F = 0": Mutant(
@@ -137,6 +138,44 @@ MUTANTS = {
     "Hernquist field with (r + a)^3": Mutant(
         "physics/potentials.py", "f = -GM / (r * (r + a) ** 2)", "f = -GM / (r * (r + a) ** 3)",
         (P,)),
+    "cooling: alpha_H+ with T^-0.6 for T^-1/2": Mutant(
+        "physics/cooling.py", "tab[:, A_HP] = 8.4e-11 / np.sqrt(T)",
+        "tab[:, A_HP] = 8.4e-11 * T ** -0.6", (CO,)),
+    "cooling: H0 excitation e^(-11834.8/T)": Mutant(
+        "physics/cooling.py", "7.5e-19 * np.exp(-118348.0 / T)", "7.5e-19 * np.exp(-11834.8 / T)",
+        (CO,)),
+    "cooling: free-free with 2 n_He++": Mutant(
+        "physics/cooling.py", "(nHp + nHep + 4.0 * nHepp)", "(nHp + nHep + 2.0 * nHepp)", (CO,)),
+    "cooling: free-free prefactor x1.1": Mutant(
+        "physics/cooling.py", "tab[:, L_FF] = 1.42e-27 *", "tab[:, L_FF] = 1.562e-27 *", (CO,)),
+    "cooling: Compton (1+z)^3": Mutant(
+        "physics/cooling.py", "COMPTON * (1.0 + z) ** 4", "COMPTON * (1.0 + z) ** 3", (CO,)),
+    "cooling: Compton against T_CMB0, not T_CMB(z)": Mutant(
+        "physics/cooling.py", "(T - T_CMB0 * (1.0 + z))", "(T - T_CMB0)", (CO,)),
+    "cooling: photo-heating cools": Mutant(
+        "physics/cooling.py", "return lam - heat, ne, nH0", "return lam + heat, ne, nH0", (CO,)),
+    "cooling: n_H = rho / m_H (no X_H)": Mutant(
+        "physics/cooling.py", "return X_H * np.asarray(rho", "return np.asarray(rho", (CO,)),
+    "cooling: code density with h, not h^2": Mutant(
+        "physics/cooling.py", "self.h ** 2 / M_H", "self.h / M_H", (CO, C)),
+    "cooling: SDIRK extrapolation 1/g": Mutant(
+        "physics/cooling.py", "us = u0 + (1.0 - SDIRK) / SDIRK * (v1 - u0)",
+        "us = u0 + 1.0 / SDIRK * (v1 - u0)", (CO,)),
+    "cooling: Rahmati exponent 1.46": Mutant(
+        "physics/cooling.py", "x ** 1.64", "x ** 1.46", (CO,)),
+    "cooling: UVB at log10(z + 2)": Mutant(
+        "physics/cooling.py", "lz = math.log10(1.0 + z)", "lz = math.log10(z + 2.0)", (CO,)),
+    "cooling: rate solved from u, not u_begin": Mutant(
+        "physics/cooling.py", "u0 = ctx.u_begin(g)", "u0 = ctx.u(g)",
+        (CO, "tests/test_restart.py")),
+    "cooling: metal lines below 1e4 K": Mutant(
+        "physics/cooling.py", "hot = logT > 4.0", "hot = logT > 3.0", (CO,)),
+    "cooling: rate (u - u0) * dt": Mutant(
+        "physics/cooling.py", "(u - u0) / np.where(pos, dt, 1.0)",
+        "(u - u0) * np.where(pos, dt, 1.0)", (CO,)),
+    "module rates: opening half solved over the whole step": Mutant(
+        "galsph/integrator.py", "t0 + 0.5 * self.timeline.dt(p.time_bin[sel])",
+        "t0 + self.timeline.dt(p.time_bin[sel])", (CO, K)),
 }
 
 

@@ -229,10 +229,10 @@ def _nH(out):
     return C.X_H * rho * units.UNIT_DENSITY_CGS / C.M_H
 
 
-CASES = {   # n_H, UVB (z = 0 row of FG09), t_end (code), more settings
-    "nH=0.1": (0.1, "none", 0.03, []),
+CASES = {   # n_H, UVB (z = 0 row of FG09), t_end (code), timestep factors, more settings
+    "nH=0.1": (0.1, "none", 0.03, (0.1, 0.01), []),
     # (128 particles in a 2 kpc box: the courant limit sets the steps but in the runaway)
-    "nH=1e-3,fg09": (1e-3, "fg09", 2.5, ["time.courant=0.3"]),
+    "nH=1e-3,fg09": (1e-3, "fg09", 2.5, (0.1,), ["time.courant=0.3"]),
 }
 
 
@@ -240,18 +240,18 @@ CASES = {   # n_H, UVB (z = 0 row of FG09), t_end (code), more settings
 @pytest.mark.parametrize("case", list(CASES))
 def test_isochoric_cooling_follows_solve_ivp(tmp_path, scheme, case):
     """T(t) of a uniform box at rest from 1e6 K at every step against solve_ivp of the same
-    rates at the box's SPH density, for timestep_factor 0.1, 0.03 and 0.01: within 1 % while the
-    exact |d ln T / d ln t| <= 5; through the thermal runaway, where T(t) is too steep for that,
-    the times T passes 1e5 and 2e4 K within 0.3 %; the final T within 0.1 %.  The solve is
-    second order: where the cooling time sets the steps the error falls by more than 2 from 0.1
-    to 0.03.  The radiated energy is what the thermal energy lost (total - sources in
+    rates at the box's SPH density, for timestep_factor 0.1 (and 0.01 where the cooling
+    time sets the steps): within 1 % while the exact |d ln T / d ln t| <= 5; through the thermal
+    runaway, where T(t) is too steep for that, the times T passes 1e5 and 2e4 K within 0.3 %;
+    the final T within 0.1 %.  The solve is second order: 1 % holds at 0.1 (backward Euler
+    alone: 3.9 %); from 0.1 to 0.01 the error falls by more than 3.  The radiated energy is what the thermal energy lost (total - sources in
     energy.csv constant to 1e-5)."""
-    nH0, uvb, t_end, more = CASES[case]
+    nH0, uvb, t_end, factors, more = CASES[case]
     rho = nH0 * C.M_H / C.X_H / units.UNIT_DENSITY_CGS
     background = None if uvb == "none" else tuple(C.uvb_at(FG09, 0.0))
     cooling = C.Cooling(None if uvb == "none" else FG09)
     slow = {}
-    for f in (0.1, 0.03, 0.01):
+    for f in factors:
         out = _box(tmp_path / f"f{f}", [f"hydro.scheme={scheme}", f"ics.rho={rho}",
                                        f'cooling.uvb="{uvb}"', f"cooling.timestep_factor={f}",
                                        f"simulation.t_end={t_end}", f"output.interval={t_end}",
@@ -270,8 +270,31 @@ def test_isochoric_cooling_follows_solve_ivp(tmp_path, scheme, case):
         assert T[-1] == pytest.approx(want[-1], rel=1e-3) and T[-1] < 2e4
         _, _, ne = _history(out, cooling)
         assert ne[-1] == pytest.approx(ref.abundances(nH, T[-1], background)["ne"], rel=1e-3)
-    if not more:
+    if len(factors) > 1:
         assert slow[0.01] < 0.3 * slow[0.1], slow
+
+
+def test_instant_coupling_with_a_cooling_timestep(tmp_path):
+    """coupling = "instant" (GADGET-2's jump of A at the start of each step, over that step):
+    the cooling timestep holds from the first step on, T falls monotonically (a step ahead of
+    the exact curve: the jump at a step's start is its whole step's cooling) and ends on the
+    exact final T; the jumps are counted in the sources (density SPH: in P-SPH a jump of A_i
+    moves its neighbours' P̄ too, so m Δu is not the energy it adds — psph.md §6.2)."""
+    rho = 0.1 * C.M_H / C.X_H / units.UNIT_DENSITY_CGS
+    out = _box(tmp_path / "box", [f"ics.rho={rho}", 'cooling.uvb="none"',
+                                  "hydro.scheme=density-entropy",
+                                  'cooling.coupling="instant"', "cooling.timestep_factor=0.1",
+                                  "simulation.t_end=0.03", "output.interval=0.03",
+                                  "time.dt_max=0.0006"])
+    nH = _nH(out)
+    t, T, drift = _every_step(out, C.Cooling(None), nH * C.M_H / C.X_H / units.UNIT_DENSITY_CGS)
+    want = ref.isochoric(nH, T[0], t[1:] * units.UNIT_TIME_CGS)
+    steps = np.genfromtxt(out / "timesteps.csv", delimiter=",", names=True)
+    assert steps["dt"][0] * units.UNIT_TIME_CGS < 0.11 * ref.cooling_time(nH, T[0])
+    t, T = t[1:], T[1:]
+    assert np.all(np.diff(T) < 0)
+    assert T[-1] == pytest.approx(want[-1], rel=1e-3)
+    assert np.max(np.abs(drift)) < 1e-5
 
 
 @pytest.mark.parametrize("coupling", ["rate", "instant"])

@@ -21,19 +21,23 @@ import numpy as np
 from galsph.physics import cooling as C
 
 HERE = Path(__file__).resolve().parent
-VARIANTS = [(s, c) for s in ("pressure-entropy", "density-entropy") for c in ("rate", "instant")]
+# (scheme, coupling, timestep_factor): the config's 0.1, and P-SPH with no cooling timestep,
+# where one step takes the cloud from 1e5 K to its equilibrium
+VARIANTS = [(s, c, 0.1) for s in ("pressure-entropy", "density-entropy")
+            for c in ("rate", "instant")] + [("pressure-entropy", c, 0) for c in ("rate", "instant")]
 
 
-def label(scheme, coupling):
-    return f"{scheme.split('-')[0]}_{coupling}"
+def label(scheme, coupling, factor):
+    return f"{scheme.split('-')[0]}_{coupling}" + ("_no_cooling_timestep" if factor == 0 else "")
 
 
 def run_all():
-    for scheme, coupling in VARIANTS:
+    for scheme, coupling, factor in VARIANTS:
         subprocess.run(["galsph", "run", str(HERE), "--overwrite", "--quiet",
                         "--set", f"hydro.scheme={scheme}",
                         "--set", f'cooling.coupling="{coupling}"',
-                        "--set", f"output.directory=output_{label(scheme, coupling)}"],
+                        "--set", f"cooling.timestep_factor={factor}",
+                        "--set", f"output.directory=output_{label(scheme, coupling, factor)}"],
                        check=True)
 
 
@@ -91,20 +95,21 @@ def main():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(2, 2, figsize=(11, 8))
-    print(f"{'variant':18s} {'max vt/c':>9s} {'vr/c end':>9s} {'std P/P':>8s} {'T_cloud end':>11s}"
+    print(f"{'variant':38s} {'max vt/c':>9s} {'vr/c end':>9s} {'std P/P':>8s} {'T_cloud end':>11s}"
           f" {'r_cloud/R end':>13s} {'energy':>8s} {'|p|/Mc':>8s} {'radiated':>8s}")
-    for scheme, coupling in VARIANTS:
-        out = HERE / f"output_{label(scheme, coupling)}"
+    for scheme, coupling, factor in VARIANTS:
+        name = label(scheme, coupling, factor)
+        out = HERE / f"output_{name}"
         if not (out / "energy.csv").exists():
             continue
         rows, drift, mom, radiated = measures(out, cfg)
         t = rows[:, 0] * 977.8
-        print(f"{label(scheme, coupling):18s} {rows[:, 1].max():9.2e} {rows[-1, 2]:+9.2e} "
+        print(f"{name:38s} {rows[:, 1].max():9.2e} {rows[-1, 2]:+9.2e} "
               f"{rows[:, 3].max():8.3f} {rows[-1, 4]:11.4g} {rows[-1, 5]:13.3f} {drift:8.1e} "
               f"{mom:8.1e} {radiated:8.3f}")
         style = dict(ls="-" if coupling == "rate" else "--",
-                     color="C0" if scheme.startswith("pressure") else "C3",
-                     label=f"{scheme}, {coupling}")
+                     color="C3" if scheme.startswith("density") else ("C0" if factor else "C2"),
+                     label=f"{scheme}, {coupling}" + (", no cooling dt" if not factor else ""))
         axes[0, 0].plot(t, rows[:, 1], **style)
         axes[0, 1].plot(t, rows[:, 3], **style)
         axes[1, 0].plot(t, rows[:, 4], **style)
