@@ -688,7 +688,9 @@ class Integrator:
         of the step each begins); a change of the store's size re-sorts it and rebuilds the
         tree."""
         p = self.parts
-        ctx = self._context(self.physical_time(self.t, self.t + self.timeline.dt(p.time_bin)))
+        tl = self.timeline                      # (a step that ends the segment: to its end)
+        ctx = self._context(self.physical_time(self.t, np.minimum(self.t + tl.dt(p.time_bin),
+                                                                  tl.t_end)))
         for m in self.modules:
             m.events(ctx, ia)
         for rows, u in ctx.jumps:               # A jumps at rho_bar, A_full keeps its kick

@@ -392,3 +392,29 @@ def test_other_bad_cooling_settings_are_one_line_and_exit_2(tmp_path):
     assert "gamma = 5/3" in line
     line = _fails(tmp_path / "c", ['cooling.uvb="none"', "cooling.self_shielding=true"])
     assert "self_shielding" in line
+
+
+def test_comoving_units_carry_h_squared(tmp_path):
+    """A comoving run with cooling (h = 0.7): the module's n_H of the snapshot's gas is X rho/m_H
+    of yt's physical density (rho_c h^2 a^-3 in g/cm^3), and its time unit carries 1/h."""
+    yt = pytest.importorskip("yt")
+    run = tmp_path / "v"
+    run.mkdir()
+    shutil.copy(RUNS / "constant_cosmo_volume" / "config.toml", run / "config.toml")
+    Run(run, cli._overrides(["ics.resolution=8", "ics.lattice=cubic", "cosmology.HubbleParam=0.7",
+                             "cosmology.z_end=50.0", "time.dt_max=0.05", "cooling.on=true",
+                             'cooling.uvb="fg09"', "output.redshifts=[60.0]",
+                             "output.progress=false"])).execute()
+    snap = sorted((run / "output").glob("snapshot_*.hdf5"))[-1]
+    section = {k: key.default for k, key in C.SCHEMA.items()} | {"on": True, "uvb": "none"}
+    cos = {"HubbleParam": 0.7, "Omega0": 1.0, "OmegaBaryon": 1.0}
+    cooling = C.Cooling.from_config(section, {"gamma": 5 / 3, "comoving": True,
+                                              "cosmology": cos})
+    with h5py.File(snap) as f:
+        a = f["Header"].attrs["Time"]
+        rho_c = f["PartType0/Density"][:]
+        assert f["Header"].attrs["Flag_Cooling"] == 1
+    rho_yt = yt.load(str(snap)).all_data()["gas", "density"].to("g/cm**3").v
+    assert np.allclose(np.sort(cooling._n_H(rho_c / a ** 3)), np.sort(C.X_H * rho_yt / C.M_H),
+                       rtol=1e-6)
+    assert cooling._t_unit == pytest.approx(units.UNIT_TIME_CGS / 0.7)

@@ -1,7 +1,7 @@
 """Isochoric cooling of a uniform box against solve_ivp of the same rates, and the cooling curve.
 
-`--run` first runs the variants into output_<label>/ (about 2 minutes on 2 cores after the
-numba compilation): both schemes; n_H = 0.1 cm^-3 without a UV background and n_H = 1e-3 with
+`--run` first runs the variants into output_<label>/ (about 6 minutes on 2 cores after the
+numba compilation): both schemes; n_H = 0.1 and 1e-3 cm^-3, without a UV background and with
 FG09's z = 0 rates, each at timestep_factor 0.1, 0.03 and 0.01; and n_H = 10 with FG09 at z = 3
 and no cooling timestep (courant steps longer than the cooling time, up to 1e4 times it at the
 H peak).  For every output_*/ prints the largest |T/T_exact - 1| over the steps where the exact
@@ -26,6 +26,8 @@ HERE = Path(__file__).resolve().parent
 FG09 = C.read_treecool(C.DATA / "TREECOOL_fg09")
 CASES = {   # label: (n_H, uvb, redshift, t_end, more settings)
     "nH0.1": (0.1, "none", 0.0, 0.03, []),
+    "nH0.1_fg09": (0.1, "fg09", 0.0, 0.03, []),
+    "nH1e-3": (1e-3, "none", 0.0, 2.5, ["time.courant=0.3"]),
     "nH1e-3_fg09": (1e-3, "fg09", 0.0, 2.5, ["time.courant=0.3"]),
     "nH10_fg09_z3_long_steps": (10.0, "fg09", 3.0, 0.1, ["cooling.timestep_factor=0"]),
 }
@@ -78,9 +80,9 @@ def main():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(2, 2, figsize=(11, 8.5))
-    panels = {"nH0.1": axes[0, 0], "nH1e-3_fg09": axes[0, 1],
-              "nH10_fg09_z3_long_steps": axes[1, 0]}
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8.5))
+    panels = {"nH0.1": axes[0, 0], "nH0.1_fg09": axes[0, 1], "nH1e-3": axes[0, 2],
+              "nH1e-3_fg09": axes[1, 0], "nH10_fg09_z3_long_steps": axes[1, 1]}
     print(f"{'variant':44s} {'steps':>6s} {'max|dT/T|':>10s} {'t(1e5K)':>9s} {'t(2e4K)':>9s} "
           f"{'T_end':>9s} {'energy':>8s}")
     drawn = set()
@@ -100,7 +102,8 @@ def main():
             dt1, dt2 = (crossing(t, T, lv) / crossing(t, want, lv) - 1 for lv in (1e5, 2e4))
         print(f"{label:44s} {len(t):6d} {err:10.2e} {dt1:+9.1e} {dt2:+9.1e} "
               f"{T[-1] / want[-1] - 1:+9.1e} {drift:8.1e}")
-        case = next(c for c in CASES if c in label)
+        rest = label.split("_", 1)[1]
+        case = rest if rest in CASES else rest.rsplit("_f", 1)[0]
         ax = panels[case]
         myr = units.UNIT_TIME_CGS / 3.15576e13
         if case not in drawn:
@@ -118,7 +121,7 @@ def main():
         ax.set_title(f"n_H = {nH:g} cm$^{{-3}}$, UVB {uvb}" + (f" z = {z:g}" if uvb != "none"
                                                                else ""), fontsize=10)
         ax.legend(fontsize=7)
-    ax = axes[1, 1]
+    ax = axes[1, 2]
     lt = np.arange(3.9, 8.5, 0.01)
     lam, _ = C.cooling_curve(lt, 1.0)
     parts = [ref.lambda_parts(1.0, 10 ** x, 0.0, None) for x in lt]
