@@ -153,9 +153,9 @@ def test_bundled_tables_interpolate_to_their_rows(name, z, row):
     """Γ and ε at z within 5 % of the tables' published rows (galaxy_physics.md §D.3); zero
     above the last row and where a table holds placeholders below 1e-30."""
     t = C.read_treecool(C.DATA / C.UVB_TABLES[name])
-    assert np.allclose(C.uvb_at(t, z), row, rtol=0.05)
+    assert np.allclose(C.uvb_at(t, z), row, rtol=0.05, atol=0.0)
     assert np.all(C.uvb_at(t, 10 ** t[0][-1] - 1 + 0.5) == 0)
-    assert np.allclose(C.uvb_at(t, 0.0), t[1][0])
+    assert np.allclose(C.uvb_at(t, 0.0), t[1][0], rtol=1e-12, atol=0.0)
     if name == "fg20":
         assert C.uvb_at(t, 8.5)[2] == 0.0 and C.uvb_at(t, 9.1)[0] == 0.0
 
