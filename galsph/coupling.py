@@ -20,7 +20,7 @@ registered there by its config section name (`galsph.physics.MODULES`), and impl
                               (type change), ctx.spawn (new particles), ctx.remove,
                               ctx.decouple (take gas out of the hydro, or put it back),
                               ctx.set_u (a jump of the thermal energy); ctx.dt is then the
-                              length of the step each row begins
+                              length of the step each row just completed
     state() -> dict           what it carries between steps (arrays), saved under NAME
     restore(dict)
 

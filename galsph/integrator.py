@@ -601,7 +601,7 @@ class Integrator:
         self.last = {"n_active": n_active, "bins": bins_active, "woken": n_woken}
         self.check_state(kicked)
         if self.modules:
-            self._apply_events(ia)
+            self._apply_events(ia, step_dt)
         return dt
 
     def _resolve_rates(self, sel):
@@ -683,14 +683,12 @@ class Integrator:
             return self.t
         return float(self.cosmology.time(self.t))
 
-    def _apply_events(self, ia):
+    def _apply_events(self, ia, step_dt):
         """The modules' events of the particles that just completed a step (ctx.dt: the length
-        of the step each begins); a change of the store's size re-sorts it and rebuilds the
-        tree."""
+        of that step, physical; a row's next step may not be known yet, at a segment's end); a
+        change of the store's size re-sorts it and rebuilds the tree."""
         p = self.parts
-        tl = self.timeline                      # (a step that ends the segment: to its end)
-        ctx = self._context(self.physical_time(self.t, np.minimum(self.t + tl.dt(p.time_bin),
-                                                                  tl.t_end)))
+        ctx = self._context(step_dt)
         for m in self.modules:
             m.events(ctx, ia)
         for rows, u in ctx.jumps:               # A jumps at rho_bar, A_full keeps its kick

@@ -17,12 +17,13 @@ above 10^4 K (Sutherland & Dopita 1993).  With n_e the electrons per H nucleus, 
 
 The rate coefficients are tabulated once on a log T grid and interpolated linearly; the UV
 rates are interpolated in log10 rate against log10(1+z) at each step's redshift.  Each active
-gas particle solves u_new = u_0 + (du/dt)(u_new) Δt at fixed density by bracketing in ln T from
-its present T by factors 1.1 and Illinois regula falsi to |Δu/u| <= 1e-6 (MP-Gadget's
-DoCooling, in T: at fixed ρ u(T) is monotone), from u_0 at the start of the rate's span (the
-middle of the step just ended) over the step; the result enters the scheme as the rate
-(u_new - u_0)/Δt (galsph.coupling; psph.md §6.2), or, with `coupling = "instant"`, as GADGET-2's
-jump of A at the start of each step.  The energy floor is the run's one floor ([hydro] min_u /
+gas particle integrates du/dt = -(X n_H/m_H) Λ_net at fixed density over the step with the
+L-stable two-stage SDIRK of Alexander (1977), each stage a backward-Euler equation bracketed in
+ln T (at fixed ρ u(T) is monotone) and closed by Illinois regula falsi to |F| <= 1e-7 u, from u_0
+at the start of the rate's span (the middle of the step just ended) over the step; the result
+enters the scheme as the rate (u_new - u_0)/Δt (galsph.coupling; psph.md §6.2), or, with
+`coupling = "instant"`, as a jump of A at the end of each step over the step just completed
+(operator splitting, hydro then cooling, as SWIFT's and GADGET-2's explicit cooling jumps).  The energy floor is the run's one floor ([hydro] min_u /
 min_temperature).  A module of the galsph.coupling protocol.
 """
 from __future__ import annotations
@@ -58,7 +59,7 @@ SCHEMA = {
                            help="dt <= this times the cooling time u / |du/dt| (0: no limit)"),
     "coupling": Key("str", "rate", choices=("rate", "instant"),
                     help='"rate": the solve enters as dA/dt over the step; "instant": a jump '
-                         'in A at the start of each step (GADGET-2)'),
+                         'in A at the end of each step over that step (operator splitting)'),
 }
 
 X_H = 0.76                            # hydrogen mass fraction (yt's GADGET frontend assumes it)
@@ -536,7 +537,7 @@ class Cooling(Module):
 
     def events(self, ctx, rows):
         """The abundances of the energy the rows hold now (what snapshots show); with
-        coupling = "instant", first the jump of u over the step the rows begin."""
+        coupling = "instant", first the jump of u over the step the rows just completed."""
         g = self._gas(ctx, rows)
         if not len(g):
             return

@@ -275,11 +275,11 @@ def test_isochoric_cooling_follows_solve_ivp(tmp_path, scheme, case):
 
 
 def test_instant_coupling_with_a_cooling_timestep(tmp_path):
-    """coupling = "instant" (GADGET-2's jump of A at the start of each step, over that step):
-    the cooling timestep holds from the first step on, T falls monotonically (a step ahead of
-    the exact curve: the jump at a step's start is its whole step's cooling) and ends on the
-    exact final T; the jumps are counted in the sources (density SPH: in P-SPH a jump of A_i
-    moves its neighbours' P̄ too, so m Δu is not the energy it adds — psph.md §6.2)."""
+    """coupling = "instant" (a jump of A at the end of each step, over that step): the cooling
+    timestep holds from the first step on, T falls monotonically, every step cools (the first
+    and last of the run too: the jump is over the step just completed) and T ends on the exact
+    final T; the jumps are counted in the sources (density SPH: in P-SPH a jump of A_i moves
+    its neighbours' P̄ too, so m Δu is not the energy it adds — psph.md §6.2)."""
     rho = 0.1 * C.M_H / C.X_H / units.UNIT_DENSITY_CGS
     out = _box(tmp_path / "box", [f"ics.rho={rho}", 'cooling.uvb="none"',
                                   "hydro.scheme=density-entropy",
@@ -293,7 +293,9 @@ def test_instant_coupling_with_a_cooling_timestep(tmp_path):
     assert steps["dt"][0] * units.UNIT_TIME_CGS < 0.11 * ref.cooling_time(nH, T[0])
     t, T = t[1:], T[1:]
     assert np.all(np.diff(T) < 0)
-    assert T[-1] == pytest.approx(want[-1], rel=1e-3)
+    calm = np.abs(np.gradient(np.log(want), np.log(t))) <= 5.0
+    assert np.max(np.abs(T[calm] / want[calm] - 1.0)) < 2e-3
+    assert T[-1] == pytest.approx(want[-1], rel=3e-4)
     assert np.max(np.abs(drift)) < 1e-5
 
 
