@@ -1,6 +1,8 @@
 """Analysis helpers for users, independent of any particular problem: yt loading with the file's
-own units, the snapshots of a run's output directories, radial and Lagrangian-radius profiles
-and the velocity power spectrum of a periodic cube.
+own units, the snapshots of a run's output directories, radial and Lagrangian-radius profiles,
+the velocity power spectrum of a periodic cube, and for cosmological boxes the matter power
+spectra, friends-of-friends halos (yt_astro_analysis) with their mass function, temperature-
+density phase diagrams and projections (yt).
 
 The problems' measurements, plots and run-directory reports (`runs/<name>/analyse.py`) are in
 `galsph.validation`.
@@ -140,3 +142,110 @@ def velocity_power_spectrum(parts, L, n_grid):
     k = np.arange(len(E))
     keep = (k >= 1) & (k <= n_grid // 2)
     return k[keep].astype(float), E[keep]
+
+
+def _shells(n):
+    """Integer |k| shell of each rfftn mode [n, n, n//2+1] and its weight (the k_z > 0 half
+    stands for its conjugate too)."""
+    k1 = np.fft.fftfreq(n, 1.0 / n)
+    kz = np.fft.rfftfreq(n, 1.0 / n)
+    kk = np.sqrt(k1[:, None, None] ** 2 + k1[None, :, None] ** 2 + kz[None, None, :] ** 2)
+    weight = np.full(kk.shape, 2.0)
+    weight[..., 0] = 1.0
+    if n % 2 == 0:
+        weight[..., -1] = 1.0
+    return np.rint(kk).astype(np.int64), weight, kk
+
+
+def density_modes(pos, mass, L, n_mesh):
+    """δ_k of the CIC density contrast on the n_mesh^3 periodic mesh (δ(x) = Σ δ_k e^{ikx}),
+    divided by the CIC window Π_d sinc^2(k_d Δ/2)."""
+    from .pm import cic_deposit
+    rho = cic_deposit(np.ascontiguousarray(np.mod(pos, L)), np.ascontiguousarray(mass),
+                      n_mesh, L)
+    delta_k = np.fft.rfftn(rho / rho.mean() - 1.0) / float(n_mesh) ** 3
+    k1 = np.pi * np.fft.fftfreq(n_mesh)                  # k_d Δ / 2
+    kz = np.pi * np.fft.rfftfreq(n_mesh)
+    w = (np.sinc(k1 / np.pi)[:, None, None] * np.sinc(k1 / np.pi)[None, :, None]
+         * np.sinc(kz / np.pi)[None, None, :]) ** 2
+    return delta_k / w
+
+
+def power_spectrum(pos, mass, L, n_mesh, shot_noise=True, pos2=None, mass2=None):
+    """(k, P(k), modes) of a periodic box of side L in shells of width 2π/L up to the mesh's
+    Nyquist k: P = V <|δ_k|^2> from CIC with the window divided out, less the shot noise
+    V Σm^2/(Σm)^2 (a Poisson sample's; a lattice has none: shot_noise=False); with pos2, mass2
+    the cross spectrum V <Re δ_k δ2_k*> (no shot noise).  k in 1/length, P in length^3."""
+    d1 = density_modes(pos, mass, L, n_mesh)
+    if pos2 is None:
+        prod = np.abs(d1) ** 2
+    else:
+        prod = (d1 * np.conj(density_modes(pos2, mass2, L, n_mesh))).real
+    shell, weight, kk = _shells(n_mesh)
+    weight = weight.copy()
+    weight[0, 0, 0] = 0.0
+    nb = n_mesh // 2 + 1
+    flat = shell.ravel()
+    keep = flat < nb
+    modes = np.bincount(flat[keep], weights=weight.ravel()[keep], minlength=nb)
+    P = np.bincount(flat[keep], weights=(weight * prod).ravel()[keep], minlength=nb)
+    kmean = np.bincount(flat[keep], weights=(weight * kk).ravel()[keep], minlength=nb)
+    sel = modes > 0
+    V = L ** 3
+    P = V * P[sel] / modes[sel]
+    if shot_noise and pos2 is None:
+        m = np.asarray(mass, dtype=float)
+        P = P - V * np.sum(m * m) / np.sum(m) ** 2
+    return 2.0 * np.pi / L * kmean[sel] / modes[sel], P, modes[sel]
+
+
+# -- halos -----------------------------------------------------------------------------------------
+
+def halos(snapshot, output_dir, link=0.2, ptype="PartType1", min_particles=32):
+    """Friends-of-friends groups of `ptype` with linking length `link` times the mean spacing
+    (Davis et al. 1985), from yt_astro_analysis's FoF finder (its C tree; the catalogue file is
+    an HDF5 halo catalogue that yt.load reads).  Returns (catalogue path, dict of arrays of the
+    groups with >= min_particles members: "mass" (Msun/h), "n" (members), "position"
+    (comoving kpc/h))."""
+    import yt
+    from yt.extensions.astro_analysis.halo_analysis import HaloCatalog
+    level = yt.funcs.mylog.level
+    yt.set_log_level(40)
+    try:
+        ds = load(snapshot)
+        hc = HaloCatalog(data_ds=ds, finder_method="fof", output_dir=str(output_dir),
+                         finder_kwargs={"link": link, "dm_only": False, "ptype": ptype})
+        hc.create()
+    finally:
+        yt.set_log_level(level)
+    files = sorted(Path(output_dir).glob("*/*.h5"))
+    import h5py
+    out = {"mass": np.zeros(0), "n": np.zeros(0, np.int64), "position": np.zeros((0, 3))}
+    if not files:
+        return None, out
+    with h5py.File(files[-1], "r") as f:
+        if "particle_mass" not in f:
+            return files[-1], out
+        m = f["particle_mass"][...]                       # g
+        pos = np.stack([f[f"particle_position_{c}"][...] for c in "xyz"], axis=1)   # cm
+    from .units import UNIT_LENGTH_CGS, UNIT_MASS_CGS
+    with h5py.File(snapshot, "r") as f:
+        mp = f[ptype]["Masses"][0] if "Masses" in f[ptype] else f["Header"].attrs["MassTable"][
+            int(ptype[-1])]
+        hub = float(f["Header"].attrs.get("HubbleParam", 1.0))
+        a = float(f["Header"].attrs["Time"])
+    mass = m / UNIT_MASS_CGS * hub * 1e10                 # Msun/h
+    n = np.rint(mass / (float(mp) * 1e10)).astype(np.int64)
+    keep = n >= min_particles
+    pos = pos / UNIT_LENGTH_CGS * hub / a                 # comoving kpc/h
+    return files[-1], {"mass": mass[keep], "n": n[keep], "position": pos[keep]}
+
+
+def mass_function(masses, box, bins):
+    """dn/dlog10 M (h^3 Mpc^-3) of halo masses (Msun/h) in a box of side `box` (kpc/h), with
+    its Poisson error, in the log10 M bins `bins`: (centres, dn/dlog10M, error, counts)."""
+    counts, edges = np.histogram(np.log10(masses), bins=bins)
+    V = (box / 1e3) ** 3
+    width = np.diff(edges)
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    return centres, counts / V / width, np.sqrt(counts) / V / width, counts

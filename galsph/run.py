@@ -228,7 +228,8 @@ def build_ics(s: Setup, rundir: Path) -> None:
         c = cfg.section("cosmology")
         ctx |= {"a_begin": s.cosmology.a_begin, "Omega0": c["Omega0"],
                 "OmegaLambda": c["OmegaLambda"], "OmegaBaryon": c["OmegaBaryon"],
-                "HubbleParam": c["HubbleParam"], "H0": s.cosmology.H0, "G": units.G_CODE}
+                "HubbleParam": c["HubbleParam"], "H0": s.cosmology.H0, "G": units.G_CODE,
+                "cosmology": s.cosmology}
     try:
         with np.errstate(all="ignore"):                 # check_particles names what went wrong
             parts = make(s.ics, ctx)

@@ -5,7 +5,7 @@ support-radius guess and either `extra["A"]` (the entropy, when the problem is d
 pressures) or `extra["u"]` (the specific internal energy, when it is defined by energies; the
 run converts u to A consistently with the chosen scheme, iterating for pressure-entropy).
 """
-from . import clouds, cosmological, disks, file, flows, shocks, spheres
+from . import clouds, cosmological, disks, file, flows, pancake, shocks, spheres
 
 PROBLEMS = {
     "riemann": (shocks.RIEMANN_SCHEMA, shocks.make_riemann),
@@ -20,6 +20,7 @@ PROBLEMS = {
     "blob": (clouds.BLOB_SCHEMA, clouds.make_blob),
     "uniform": (flows.UNIFORM_SCHEMA, flows.make_uniform),
     "file": (file.FILE_SCHEMA, file.make_file),
-    "zeldovich_pancake": (cosmological.SCHEMA, cosmological.make_zeldovich_pancake),
-    "cosmic_mean": (cosmological.MEAN_SCHEMA, cosmological.make_cosmic_mean),
+    "zeldovich_pancake": (pancake.SCHEMA, pancake.make_zeldovich_pancake),
+    "cosmic_mean": (pancake.MEAN_SCHEMA, pancake.make_cosmic_mean),
+    "cosmological": (cosmological.SCHEMA, cosmological.make_cosmological),
 }

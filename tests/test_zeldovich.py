@@ -1,5 +1,5 @@
 """The Zel'dovich pancake: the exact solution before the caustic (galsph/exact/zeldovich.py)
-and the initial conditions made from it (galsph/ics/cosmological.py; galaxy_physics.md §C.6)."""
+and the initial conditions made from it (galsph/ics/pancake.py; galaxy_physics.md §C.6)."""
 import numpy as np
 import pytest
 from scipy import constants
@@ -8,7 +8,7 @@ from scipy.integrate import quad
 from galsph.config import parse_section
 from galsph.exact import zeldovich as zel
 from galsph.ics import PROBLEMS
-from galsph.ics import cosmological as cosmo
+from galsph.ics import pancake as cosmo
 from galsph.ics.lattice import support_radius
 from galsph.units import G_CODE, u_from_temperature
 

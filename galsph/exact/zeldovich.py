@@ -4,7 +4,7 @@ universe (galaxy_physics.md §C.6; Springel 2010, eqs. 127-130).
 Units: comoving lengths in kpc/h, velocities in km/s, H0 = 0.1 (km/s)/(kpc/h) (§A.1).  Both
 the Lagrangian coordinate q and the comoving position x are measured from the pancake plane
 (q = x = 0, where the caustic forms) along the wave, one wavelength lambda = 2 pi / k per
-period; the pancake generator (galsph/ics/cosmological.py) puts that plane at the box centre,
+period; the pancake generator (galsph/ics/pancake.py) puts that plane at the box centre,
 so x here is x_box - L/2.  With the growth factor D(z) = (1 + z_c)/(1 + z) (proportional to a
 in EdS; D = 1 at the caustic redshift z_c):
 

@@ -271,7 +271,9 @@ class Hydro:
             parts.A[:] = np.where(active, A, 0.0)
             self.density(parts, tree, active, **density)
             return 0
-        if not np.any(active):
+        if not np.any(active):                         # (no gas: the scheme's fields only)
+            parts.A[:] = 0.0
+            self.density(parts, tree, active, **density)
             return 0
         parts.A[:] = np.where(active, 1.0, 0.0)
         self.density(parts, tree, active, **density)              # converges H, gives rho (x = m for SPH)

@@ -279,6 +279,20 @@ def read_header(path) -> dict:
         return {str(k): _py(v) for k, v in f["Header"].attrs.items()}
 
 
+def _pieces(path, n_files):
+    """The files of a snapshot written in n_files pieces NAME.0.hdf5 ... (path: any of them)."""
+    stem, dot, ext = path.rpartition(".")
+    base, _, index = stem.rpartition(".")
+    if not (dot and base and index.isdigit()):
+        raise ValueError(f"{path}: NumFilesPerSnapshot = {n_files}, but the name is not "
+                         "NAME.<i>.hdf5 (the pieces of a multi-file snapshot)")
+    files = [f"{base}.{i}.{ext}" for i in range(n_files)]
+    missing = [f for f in files if not os.path.isfile(f)]
+    if missing:
+        raise ValueError(f"{path}: NumFilesPerSnapshot = {n_files}, but {missing[0]} is missing")
+    return files
+
+
 def read_snapshot(path, module_fields=()):
     """Read a snapshot into (Particles with gas first, header dict of python values).
 
@@ -287,11 +301,41 @@ def read_snapshot(path, module_fields=()):
     `Flag_Entropy_ICs` = 1, which means the block holds entropies, to parts.A), `Entropy` to
     parts.A.  Missing optional datasets leave zeros; header["present"] lists, per type, the
     datasets the file has.  module_fields: (name, galsph.coupling.Field) of the run's modules;
-    their datasets, where present, go to parts.extra[name] (zeros elsewhere).  ValueError
-    (naming the file) for a multi-file snapshot, a particle type other than 0-5, a missing
+    their datasets, where present, go to parts.extra[name] (zeros elsewhere).  A snapshot in
+    NumFilesPerSnapshot > 1 pieces NAME.0.hdf5, NAME.1.hdf5, ... is read whole from any piece.
+    ValueError (naming the file) for a missing piece, a particle type other than 0-5, a missing
     required dataset or a wrong shape.
     """
     path = os.fspath(path)
+    with h5py.File(path, "r") as f:
+        n_files = int(_py(f["Header"].attrs.get("NumFilesPerSnapshot", 1))) if "Header" in f \
+            else 1
+    if n_files <= 1:
+        return _read_one(path, module_fields)
+    pieces = [_read_one(p, module_fields) for p in _pieces(path, n_files)]
+    header = pieces[0][1]
+    parts = [p for p, _ in pieces]
+    extra = set().union(*(p.extra for p in parts))
+    for p in parts:
+        for name in extra - set(p.extra):
+            like = next(q.extra[name] for q in parts if name in q.extra)
+            p.add_field(name, like.shape[1:], like.dtype)
+    whole = Particles.concatenate(parts)
+    for name in extra:
+        whole.extra[name] = np.concatenate([p.extra[name] for p in parts])
+    order = np.argsort(whole.ptype, kind="stable")        # by type, file order within one
+    whole.reorder(order)
+    present = {}
+    for _, hdr in pieces:
+        for t, names in hdr["present"].items():
+            present[t] = sorted(set(present.get(t, [])) | set(names))
+    header["present"] = present
+    header["NumPart_ThisFile"] = np.bincount(whole.ptype, minlength=N_TYPES).tolist()
+    return whole, header
+
+
+def _read_one(path, module_fields):
+    """One file of a snapshot (read_snapshot)."""
     with h5py.File(path, "r") as f:
         if "Header" not in f:
             raise ValueError(f"{path}: no /Header group (not a GADGET/GIZMO HDF5 snapshot)")
@@ -299,9 +343,6 @@ def read_snapshot(path, module_fields=()):
         for key in ("NumPart_ThisFile", "MassTable"):
             if key not in header:
                 raise ValueError(f"{path}: missing /Header attribute {key}")
-        if int(header.get("NumFilesPerSnapshot", 1)) > 1:
-            raise ValueError(f"{path}: NumFilesPerSnapshot = {header['NumFilesPerSnapshot']}: "
-                             "multi-file snapshots are not read; combine them into one file")
         unknown = [g for g in f if g.startswith("PartType") and g[8:] not in
                    {str(t) for t in range(N_TYPES)}]
         counts = np.atleast_1d(np.asarray(header["NumPart_ThisFile"], dtype=np.int64))

@@ -1,0 +1,411 @@
+"""Cosmological initial conditions from a power spectrum (galsph/ics/cosmological.py;
+galaxy_physics.md §C.3-C.4): the white noise, the LPT fields, the particles against the input
+field and spectrum, the species, the file written by `galsph ics` and the config errors."""
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from galsph.analysis import density_modes, power_spectrum
+from galsph.config import parse_section
+from galsph.ics import PROBLEMS
+from galsph.ics import cosmological as cic
+from galsph.particles import DM
+from galsph.physics import linear
+from galsph.physics.cosmology import Comoving
+from galsph.units import G_CODE, u_from_temperature
+
+L = 25000.0                     # kpc/h
+H0 = 0.1
+OM, OB, OL, HP = 0.3, 0.048, 0.7, 0.68
+
+
+def _ctx(z=49.0, **kw):
+    cosmo = Comoving.from_parameters(OM, OL, OB, HP, H0, 1 / (1 + z), 1.0)
+    ctx = dict(dim=3, box=np.full(3, L), periodic=True, gamma=5 / 3, n_ngb=48.0, seed=1,
+               a_begin=cosmo.a_begin, Omega0=OM, OmegaLambda=OL, OmegaBaryon=OB,
+               HubbleParam=HP, H0=H0, G=G_CODE, cosmology=cosmo, rundir=None)
+    return ctx | kw
+
+
+def _params(**kw):
+    return parse_section(kw, cic.SCHEMA, "config.toml", "ics")
+
+
+def _growth(z):
+    cosmo = Comoving.from_parameters(OM, OL, OB, HP, H0, 1 / (1 + z), 1.0)
+    g = linear.Growth(cosmo.model)
+    a = 1 / (1 + z)
+    return g, float(g.D1(a) / g.D1(1.0)), a * float(cosmo.H(np.log(a)))
+
+
+def test_registered():
+    schema, make = PROBLEMS["cosmological"]
+    assert make is cic.make_cosmological and schema["lpt_order"].default == 2
+
+
+# -------------------------------------------------------------------------------- white noise
+
+def test_noise_is_hermitian_gaussian_and_the_same_at_every_resolution():
+    """w_k: rfftn(irfftn(w)) = w (a real field: the k_z = 0 plane is Hermitian), zero at k = 0
+    and the Nyquist planes, <|w|^2> = 1 with Gaussian real and imaginary parts of variance 1/2,
+    and the modes of the 16^3 grid equal those of the 32^3 grid (same seed); another seed
+    gives other numbers."""
+    w16, w32 = cic.mode_noise(16, 7), cic.mode_noise(32, 7)
+    back = np.fft.rfftn(np.fft.irfftn(w32, s=(32, 32, 32), axes=(0, 1, 2)))
+    np.testing.assert_allclose(back, w32, atol=1e-12)
+    assert w32[0, 0, 0] == 0 and np.all(w32[16] == 0) and np.all(w32[:, 16] == 0)
+    assert np.all(w32[..., 16] == 0)
+    m = np.fft.fftfreq(16, 1 / 16).astype(int)
+    for i in (1, 2, 5, -3, -7):
+        for j in (0, 3, -6):
+            for k in (0, 1, 7):
+                if (i, j, k) != (0, 0, 0):
+                    assert w16[i % 16, j % 16, k] == w32[i % 32, j % 32, k]
+    inner = cic.mode_noise(64, 7)[:32, :32, 1:32]      # 31,744 modes, no Nyquist rows
+    assert np.mean(np.abs(inner) ** 2) == pytest.approx(1.0, abs=4 / np.sqrt(inner.size))
+    re = np.concatenate([inner.real.ravel(), inner.imag.ravel()]) * np.sqrt(2)
+    assert np.std(re) == pytest.approx(1.0, abs=4 / np.sqrt(2 * re.size))
+    assert np.mean(re ** 4) == pytest.approx(3.0, abs=4 * np.sqrt(96 / re.size))   # Gaussian
+    assert abs(np.corrcoef(inner.real.ravel(), inner.imag.ravel())[0, 1]) < 4 / np.sqrt(inner.size)
+    assert not np.allclose(cic.mode_noise(16, 8)[1:4, 1:4, 1:4], w16[1:4, 1:4, 1:4])
+    assert m[1] == 1
+
+
+# ------------------------------------------------------------------------------- LPT fields
+
+def _plane_waves(n, A, B, kx=2, ky=3):
+    """δ = A cos(k_a x) + B cos(k_b y) on the grid, as rfftn modes."""
+    x = np.arange(n) * L / n
+    X, Y, _ = np.meshgrid(x, x, x, indexing="ij")
+    ka, kb = 2 * np.pi * kx / L, 2 * np.pi * ky / L
+    delta = A * np.cos(ka * X) + B * np.cos(kb * Y)
+    return np.fft.rfftn(delta) / n ** 3, X, Y, ka, kb
+
+
+def test_lpt_fields_of_two_crossed_plane_waves():
+    """δ = A cos(k_a x) + B cos(k_b y): ψ1 = (-A sin(k_a x)/k_a, -B sin(k_b y)/k_b, 0)
+    (∇·ψ1 = -δ, infall onto the crests); ∇²φ2 = φ1,xx φ1,yy = A B cos(k_a x) cos(k_b y), so
+    ψ2 = ∇φ2 = A B (k_a sin(k_a x) cos(k_b y), k_b cos(k_a x) sin(k_b y), 0) / (k_a^2 + k_b^2);
+    one plane wave alone has ψ2 = 0 (Zel'dovich is exact in 1D)."""
+    n, A, B = 16, 0.3, 0.2
+    dk, X, Y, ka, kb = _plane_waves(n, A, B)
+    psi1, psi2 = cic.displacement_fields(dk, n, L, 2)
+    p1 = np.stack([cic._real(f, n) for f in psi1])
+    p2 = np.stack([cic._real(f, n) for f in psi2])
+    s = 1e-12 * L
+    np.testing.assert_allclose(p1[0], -A * np.sin(ka * X) / ka, atol=s)
+    np.testing.assert_allclose(p1[1], -B * np.sin(kb * Y) / kb, atol=s)
+    np.testing.assert_allclose(p1[2], 0, atol=s)
+    c = A * B / (ka ** 2 + kb ** 2)
+    np.testing.assert_allclose(p2[0], c * ka * np.sin(ka * X) * np.cos(kb * Y), atol=s)
+    np.testing.assert_allclose(p2[1], c * kb * np.cos(ka * X) * np.sin(kb * Y), atol=s)
+    np.testing.assert_allclose(p2[2], 0, atol=s)
+    one, *_ = _plane_waves(n, A, 0.0)
+    _, psi2 = cic.displacement_fields(one, n, L, 2)
+    assert max(np.max(np.abs(cic._real(f, n))) for f in psi2) < 1e-12 * L
+    # the phase shift evaluates a field half a cell along all axes
+    shifted = cic._on_grid(psi1, n, L, 0.5 * L / n)
+    np.testing.assert_allclose(shifted[0], -A * np.sin(ka * (X + 0.5 * L / n)) / ka, atol=s)
+
+
+# ---------------------------------------------------------------------------------- particles
+
+def _make(**kw):
+    ctx = kw.pop("ctx", None) or _ctx()
+    return cic.make_cosmological(_params(**kw), ctx)
+
+
+def _lagrangian(n, shift):
+    i = np.arange(n) * L / n
+    return np.stack(np.meshgrid(i, i, i, indexing="ij"), axis=-1).reshape(-1, 3) + shift
+
+
+def _wrap(d):
+    return d - L * np.round(d / L)
+
+
+def test_species_masses_offsets_and_temperature():
+    """m = Omega rho_crit V / n^3 per species (gas Omega_b, dark matter Omega0 - Omega_b);
+    with no power the particles sit on the grid shifted by -½ (Omega_c/Omega0) Δ (gas) and
+    +½ (Omega_b/Omega0) Δ (dark matter) at rest; T = T_CMB (1+z)^2/151 = 45 K at z = 49;
+    ids 1..2n^3, gas first."""
+    n = 8
+    p = _make(resolution=n, sigma_8=1e-12)
+    rho_crit = 3 * H0 ** 2 / (8 * np.pi * G_CODE)
+    gas, dm = p.ptype == 0, p.ptype == DM
+    assert gas.sum() == dm.sum() == n ** 3
+    assert p.mass[gas].sum() == pytest.approx(OB * rho_crit * L ** 3, rel=1e-12)
+    assert p.mass[dm].sum() == pytest.approx((OM - OB) * rho_crit * L ** 3, rel=1e-12)
+    D = L / n
+    np.testing.assert_allclose(_wrap(p.pos[gas] - _lagrangian(n, -0.5 * (OM - OB) / OM * D)),
+                               0, atol=1e-6)
+    np.testing.assert_allclose(_wrap(p.pos[dm] - _lagrangian(n, 0.5 * OB / OM * D)), 0,
+                               atol=1e-6)
+    assert np.abs(p.vel).max() < 1e-6
+    T = 2.7255 * 50 ** 2 / 151
+    assert T == pytest.approx(45.1, abs=0.1)
+    np.testing.assert_allclose(p.extra["u"][gas], u_from_temperature(T, 1.22, 5 / 3), rtol=1e-12)
+    assert np.all(p.extra["u"][dm] == 0)
+    np.testing.assert_array_equal(np.sort(p.ids), np.arange(1, 2 * n ** 3 + 1))
+    assert cic.initial_temperature(200.0) == pytest.approx(2.7255 * 201)
+    only = _make(resolution=n, sigma_8=1e-12, gas=False)
+    assert np.all(only.ptype == DM)
+    assert only.mass.sum() == pytest.approx(OM * rho_crit * L ** 3, rel=1e-12)
+    np.testing.assert_allclose(_wrap(only.pos - _lagrangian(n, 0.0)), 0, atol=1e-6)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_displacements_and_velocities_follow_the_growing_mode(order):
+    """v_pec = a H f1 D1 ψ1 (+ a H f2 D2 ψ2): first order, v = a H f1 (x - q) particle by
+    particle; second order, the parts recombine with D2/D1^2 and f2 of the growth solution."""
+    n, z = 16, 49.0
+    p = _make(resolution=n, lpt_order=order, gas=False, ctx=_ctx(z))
+    g, D1, aH = _growth(z)
+    a = 1 / (1 + z)
+    d = _wrap(p.pos - _lagrangian(n, 0.0))
+    if order == 1:
+        np.testing.assert_allclose(p.vel, aH * float(g.f1(a)) * d, rtol=1e-9, atol=1e-9)
+        return
+    first = _make(resolution=n, lpt_order=1, gas=False, ctx=_ctx(z))
+    d1 = _wrap(first.pos - _lagrangian(n, 0.0))
+    d2 = d - d1                                    # the second-order displacement D2 ψ2
+    D2 = float(g.D2(a)) / float(g.D1(1.0)) ** 2
+    assert D2 < 0
+    f1, f2 = float(g.f1(a)), float(g.f2(a))
+    np.testing.assert_allclose(p.vel, aH * (f1 * d1 + f2 * d2), rtol=1e-7, atol=1e-7)
+    rms1, rms2 = np.sqrt(np.mean(d1 ** 2)), np.sqrt(np.mean(d2 ** 2))
+    assert 1e-4 < rms2 / rms1 < 0.05          # second order: ~ D1 σ_δ smaller at z = 49
+
+
+def test_particle_density_is_the_linear_field_and_spectrum():
+    """The CIC density of the dark matter at z = 49 (on a mesh of 4 n: a mesh of the lattice's
+    own spacing aliases it, r = 0.95) is D1 times the input field, mode by mode: over
+    k < k_Ny/4 the cross-correlation with the realisation is > 0.995 and the power ratio
+    within 2 % (a sign error of ψ gives r = -1, a missing D1 a factor 1e-3); the shell powers
+    scatter about the input P(k) D1^2 as cosmic variance allows (chi^2 per shell < 2); the
+    grid fields have ∇·ψ1 = -δ."""
+    n, z, mesh = 32, 49.0, 128
+    p = _make(resolution=n, gas=False, lpt_order=1, ctx=_ctx(z))
+    _, D1, _ = _growth(z)
+    power = cic.power_spectrum(_params(), _ctx())
+    want = cic.linear_field(mesh, L, power, 1) * D1
+    got = density_modes(p.pos, p.mass, L, mesh)
+    kx, ky, kz = cic._k(mesh, L)
+    kk = np.sqrt(kx ** 2 + ky ** 2 + kz ** 2)
+    low = (kk > 0) & (kk < 0.25 * np.pi * n / L)
+    r = np.sum((got * np.conj(want)).real[low]) / np.sqrt(np.sum(np.abs(got[low]) ** 2)
+                                                          * np.sum(np.abs(want[low]) ** 2))
+    assert r > 0.995
+    ratio = np.sum(np.abs(got[low]) ** 2) / np.sum(np.abs(want[low]) ** 2)
+    assert ratio == pytest.approx(1.0, abs=0.02)
+    k, P, modes = power_spectrum(p.pos, p.mass, L, mesh, shot_noise=False)
+    Pl = power(k * 1e3) * 1e9 * D1 ** 2
+    sel = k < 0.5 * np.pi * n / L
+    chi2 = np.sum((P[sel] / Pl[sel] - 1) ** 2 * modes[sel] / 2) / sel.sum()
+    assert chi2 < 2.0
+    # the grid fields (real space, as the particles take them): ∇·ψ1 = -δ, spectrally
+    field = cic.linear_field(n, L, power, 1)
+    psi1, _ = cic.displacement_fields(field, n, L, 1)
+    grid = cic._on_grid(psi1, n, L, 0.0)
+    kx, ky, kz = cic._k(n, L)
+    div = sum(1j * c * np.fft.rfftn(grid[d]) / n ** 3 for d, c in enumerate((kx, ky, kz)))
+    np.testing.assert_allclose(div, -field, rtol=0, atol=1e-10 * np.abs(field).max())
+
+
+def test_the_same_seed_at_twice_the_resolution_keeps_the_large_scales():
+    """16^3 and 32^3 from one seed: the density modes of k <= 3 k_f (on a 64^3 mesh) agree to
+    1 % (the noise is the same mode by mode; the finer grid adds only small scales); another
+    seed does not."""
+    a = _make(resolution=16, gas=False, lpt_order=1)
+    b = _make(resolution=32, gas=False, lpt_order=1)
+    c = _make(resolution=16, gas=False, lpt_order=1, seed=2)
+    da, db, dc = (density_modes(p.pos, p.mass, L, 64) for p in (a, b, c))
+    kx, ky, kz = cic._k(64, L)
+    kk = np.sqrt(kx ** 2 + ky ** 2 + kz ** 2) * L / (2 * np.pi)
+    low = (kk > 0) & (kk <= 3)
+    err = np.sqrt(np.sum(np.abs(da[low] - db[low]) ** 2) / np.sum(np.abs(db[low]) ** 2))
+    other = np.sqrt(np.sum(np.abs(dc[low] - db[low]) ** 2) / np.sum(np.abs(db[low]) ** 2))
+    assert err < 0.01 and other > 1.0
+
+
+def test_glass_gas_samples_the_same_field(monkeypatch):
+    """Gas on irregular Lagrangian points (CIC-interpolated fields; here a jittered lattice
+    stands in for the glass) moves with the dark matter: at z = 9 the two species' density
+    modes at k < k_Ny/4 correlate to > 0.98, and the gas's CIC-smoothed power is within 15 %
+    of the dark matter's there."""
+    from galsph.ics import glass
+    rng = np.random.default_rng(3)
+    n = 16
+
+    def jittered(lo, hi, spacing, dim):
+        return np.mod(_lagrangian(n, 0.5 * spacing) + rng.uniform(-0.3, 0.3, (n ** 3, 3))
+                      * spacing, L), None
+
+    monkeypatch.setattr(glass, "tiled", jittered)
+    p = _make(resolution=n, lattice="glass", lpt_order=1, ctx=_ctx(9.0))
+    gas, dm = p.ptype == 0, p.ptype == DM
+    dg = density_modes(p.pos[gas], p.mass[gas], L, n)
+    dd = density_modes(p.pos[dm], p.mass[dm], L, n)
+    kx, ky, kz = cic._k(n, L)
+    kk = np.sqrt(kx ** 2 + ky ** 2 + kz ** 2) * L / (2 * np.pi)
+    low = (kk > 0) & (kk < n / 8)
+    r = np.sum((dg * np.conj(dd)).real[low]) / np.sqrt(np.sum(np.abs(dg[low]) ** 2)
+                                                       * np.sum(np.abs(dd[low]) ** 2))
+    assert r > 0.98
+    assert np.sum(np.abs(dg[low]) ** 2) / np.sum(np.abs(dd[low]) ** 2) == pytest.approx(1, abs=0.15)
+
+
+# ------------------------------------------------------------------- files and the command line
+
+RUN = """[simulation]
+dimensions = 3
+box_size = [25000.0, 25000.0, 25000.0]
+periodic = true
+[cosmology]
+on = true
+Omega0 = 0.3
+OmegaLambda = 0.7
+OmegaBaryon = 0.048
+HubbleParam = 0.68
+z_begin = 49.0
+z_end = 45.0
+[ics]
+problem = "cosmological"
+resolution = 8
+[gravity]
+on = true
+softening = { gas = 250.0, dm = 250.0, stars = 250.0 }
+[output]
+progress = false
+"""
+
+
+def _rundir(tmp_path, text=RUN, name="run"):
+    d = tmp_path / name
+    d.mkdir()
+    (d / "config.toml").write_text(text)
+    return d
+
+
+def test_ics_file_is_gadget_and_runs_again(tmp_path):
+    """`galsph ics` writes the generator's particles with GADGET's conventions (comoving
+    positions, sqrt(a) dx/dt = v_pec / sqrt(a), Time = a, Redshift, MassTable-free Masses);
+    a run from that file (problem = "file") starts from the same state as the generator's."""
+    from galsph import cli
+    from galsph.io.snapshot import read_snapshot
+    run = _rundir(tmp_path)
+    assert cli.main(["ics", str(run)]) == 0
+    path = run / "output" / "ics.hdf5"
+    with h5py.File(path) as f:
+        hdr = dict(f["Header"].attrs)
+        assert hdr["Time"] == pytest.approx(0.02) and hdr["Redshift"] == pytest.approx(49.0)
+        assert int(hdr["ComovingIntegrationOn"]) == 1
+        assert list(hdr["NumPart_ThisFile"][:2]) == [512, 512]
+    p, _ = read_snapshot(path)
+    want = _make(resolution=8)
+    order = np.argsort(p.ids)
+    np.testing.assert_allclose(p.pos[order], want.pos, atol=1e-9 * L)
+    np.testing.assert_allclose(p.vel[order] * np.sqrt(0.02), want.vel, rtol=1e-12, atol=1e-12)
+    again = _rundir(tmp_path, RUN.replace('problem = "cosmological"\nresolution = 8',
+                                          f'problem = "file"\npath = "{path}"'), "again")
+    assert cli.main(["ics", str(again)]) == 0
+    q, _ = read_snapshot(again / "output" / "ics.hdf5")
+    o2 = np.argsort(q.ids)
+    np.testing.assert_allclose(q.pos[o2], p.pos[order], atol=1e-9 * L)
+    np.testing.assert_allclose(q.vel[o2], p.vel[order], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(q.rho[o2][:512], p.rho[order][:512], rtol=1e-6)
+
+
+def _split_file(src, dst_stem, n_files):
+    """Write the particles of galsph snapshot src as a GADGET IC in n_files pieces."""
+    with h5py.File(src) as f:
+        hdr = dict(f["Header"].attrs)
+        data = {g: {k: f[g][k][...] for k in ("Coordinates", "Velocities", "ParticleIDs",
+                                             "Masses")} for g in ("PartType1",)}
+    n = len(data["PartType1"]["ParticleIDs"])
+    cuts = np.linspace(0, n, n_files + 1).astype(int)
+    for i in range(n_files):
+        with h5py.File(f"{dst_stem}.{i}.hdf5", "w") as g:
+            h = g.create_group("Header")
+            for k in ("Time", "Redshift", "BoxSize", "Omega0", "OmegaLambda", "HubbleParam"):
+                h.attrs[k] = hdr[k]
+            h.attrs["NumPart_ThisFile"] = np.array([0, cuts[i + 1] - cuts[i], 0, 0, 0, 0])
+            h.attrs["NumPart_Total"] = np.array([0, n, 0, 0, 0, 0])
+            h.attrs["MassTable"] = np.array([0, data["PartType1"]["Masses"][0], 0, 0, 0, 0])
+            h.attrs["NumFilesPerSnapshot"] = n_files
+            grp = g.create_group("PartType1")
+            for k in ("Coordinates", "Velocities", "ParticleIDs"):
+                grp.create_dataset(k, data=data["PartType1"][k][cuts[i]:cuts[i + 1]])
+
+
+def test_multi_file_dark_matter_ics_with_gas_added(tmp_path, capsys):
+    """A dark-matter-only GADGET IC in 3 pieces (MassTable masses) is read whole from any
+    piece; add_gas = true splits each particle into gas and dark matter half a spacing apart
+    (masses Omega_b : Omega_c, centre of mass and velocity kept); a missing piece is a one-line
+    error, exit 2."""
+    from galsph import cli
+    from galsph.io.snapshot import read_snapshot
+    run = _rundir(tmp_path, RUN.replace("resolution = 8", "resolution = 8\ngas = false"))
+    assert cli.main(["ics", str(run)]) == 0
+    ref, _ = read_snapshot(run / "output" / "ics.hdf5")
+    _split_file(run / "output" / "ics.hdf5", tmp_path / "dm", 3)
+    whole, hdr = read_snapshot(tmp_path / "dm.1.hdf5")
+    assert whole.n == 512 and hdr["NumPart_ThisFile"][1] == 512
+    np.testing.assert_array_equal(whole.ids, ref.ids)
+    np.testing.assert_array_equal(whole.pos, ref.pos)
+    text = RUN.replace('problem = "cosmological"\nresolution = 8',
+                       f'problem = "file"\npath = "{tmp_path / "dm.0.hdf5"}"\nadd_gas = true')
+    split = _rundir(tmp_path, text, "split")
+    assert cli.main(["ics", str(split)]) == 0
+    p, _ = read_snapshot(split / "output" / "ics.hdf5")
+    gas, dm = p.ptype == 0, p.ptype == DM
+    assert gas.sum() == dm.sum() == 512
+    np.testing.assert_allclose(p.mass[gas].sum() / p.mass.sum(), OB / OM, rtol=1e-12)
+    og, od = np.argsort(p.ids[gas]), np.argsort(p.ids[dm])      # gas id = partner's + 512
+    np.testing.assert_array_equal(p.ids[gas][og] - 512, p.ids[dm][od])
+    sep = _wrap(p.pos[dm][od] - p.pos[gas][og])
+    np.testing.assert_allclose(sep, 0.5 * L / 8, rtol=1e-9)
+    x0 = ref.pos[np.argsort(ref.ids)]
+    com = x0 + _wrap(p.pos[gas][og] - x0) * OB / OM + _wrap(p.pos[dm][od] - x0) * (OM - OB) / OM
+    assert np.max(np.abs(_wrap(com - x0))) < 1e-6 * L
+    np.testing.assert_allclose(p.vel[gas][og], p.vel[dm][od], rtol=1e-12)
+    (tmp_path / "dm.2.hdf5").unlink()
+    bad = _rundir(tmp_path, text, "bad")
+    assert cli.main(["ics", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "dm.2.hdf5 is missing" in err[0], err
+
+
+@pytest.mark.parametrize("change,match", [
+    ("resolution = 8", "[ics] resolution = 9: must be even"),
+    ('problem = "cosmological"', '[ics] problem = "cosmological" needs comoving integration'),
+    ("box_size = [25000.0, 25000.0, 25000.0]", "needs a cube"),
+    ("[ics]", '[ics] power_spectrum = "nothere.dat": no such file'),
+    ("[ics]", "[ics] power_spectrum = \"p.dat\": the table covers k = 0.1-1 h/Mpc"),
+    ("[ics]", "[ics] lpt_order = 3: must be one of 1, 2"),
+])
+def test_bad_input_is_one_line_exit_2(tmp_path, capsys, change, match):
+    from galsph import cli
+    text = RUN
+    if "resolution" in match:
+        text = text.replace(change, "resolution = 9")
+    elif "comoving" in match:
+        text = text.replace("[cosmology]\non = true", "[cosmology]\non = false").replace(
+            "periodic = true", "periodic = true\nt_end = 1.0")
+    elif "cube" in match:
+        text = text.replace(change, "box_size = [25000.0, 25000.0, 20000.0]")
+    elif "nothere" in match:
+        text = text.replace(change, '[ics]\npower_spectrum = "nothere.dat"')
+    elif "covers" in match:
+        text = text.replace(change, '[ics]\npower_spectrum = "p.dat"')
+    else:
+        text = text.replace(change, "[ics]\nlpt_order = 3")
+    run = _rundir(tmp_path, text)
+    np.savetxt(run / "p.dat", np.column_stack([np.geomspace(0.1, 1, 10), np.ones(10)]))
+    assert cli.main(["ics", str(run)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and match in err[0] and "config.toml" in err[0], err
+    assert not (run / "output").exists()
