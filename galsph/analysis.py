@@ -201,44 +201,43 @@ def power_spectrum(pos, mass, L, n_mesh, shot_noise=True, pos2=None, mass2=None)
 
 # -- halos -----------------------------------------------------------------------------------------
 
-def halos(snapshot, output_dir, link=0.2, ptype="PartType1", min_particles=32):
+def halos(snapshot, catalogue=None, link=0.2, ptype="PartType1", min_particles=32):
     """Friends-of-friends groups of `ptype` with linking length `link` times the mean spacing
-    (Davis et al. 1985), from yt_astro_analysis's FoF finder (its C tree; the catalogue file is
-    an HDF5 halo catalogue that yt.load reads).  Returns (catalogue path, dict of arrays of the
-    groups with >= min_particles members: "mass" (Msun/h), "n" (members), "position"
-    (comoving kpc/h))."""
+    (Davis et al. 1985), found by yt_astro_analysis's FoF (FOFHaloFinder, its C tree; its
+    HaloCatalog path fails with unyt 3 in virial_mass, so the groups are read here).  Returns
+    {"mass" (Msun/h), "n" (members), "position" (comoving kpc/h, centre of mass)} of the
+    groups with >= min_particles members, most massive first, and writes them to `catalogue`
+    (HDF5: datasets Mass, NumPart, Position; attributes Redshift, LinkingLength, BoxSize,
+    MinParticles) if given."""
     import yt
-    from yt.extensions.astro_analysis.halo_analysis import HaloCatalog
+    from yt.extensions.astro_analysis.halo_analysis.halo_finding.halo_objects import \
+        FOFHaloFinder
     level = yt.funcs.mylog.level
     yt.set_log_level(40)
     try:
         ds = load(snapshot)
-        hc = HaloCatalog(data_ds=ds, finder_method="fof", output_dir=str(output_dir),
-                         finder_kwargs={"link": link, "dm_only": False, "ptype": ptype})
-        hc.create()
+        found = FOFHaloFinder(ds, link=link, ptype=ptype, dm_only=False)
+        n = np.array([g.get_size() for g in found], dtype=np.int64)
+        mass = np.array([float(g.total_mass().to("Msun/h")) for g in found])
+        pos = np.array([g.center_of_mass().to("kpccm/h").value for g in found]).reshape(-1, 3)
+        z, box = float(ds.current_redshift), float(ds.domain_width[0].to("kpccm/h"))
     finally:
         yt.set_log_level(level)
-    files = sorted(Path(output_dir).glob("*/*.h5"))
-    import h5py
-    out = {"mass": np.zeros(0), "n": np.zeros(0, np.int64), "position": np.zeros((0, 3))}
-    if not files:
-        return None, out
-    with h5py.File(files[-1], "r") as f:
-        if "particle_mass" not in f:
-            return files[-1], out
-        m = f["particle_mass"][...]                       # g
-        pos = np.stack([f[f"particle_position_{c}"][...] for c in "xyz"], axis=1)   # cm
-    from .units import UNIT_LENGTH_CGS, UNIT_MASS_CGS
-    with h5py.File(snapshot, "r") as f:
-        mp = f[ptype]["Masses"][0] if "Masses" in f[ptype] else f["Header"].attrs["MassTable"][
-            int(ptype[-1])]
-        hub = float(f["Header"].attrs.get("HubbleParam", 1.0))
-        a = float(f["Header"].attrs["Time"])
-    mass = m / UNIT_MASS_CGS * hub * 1e10                 # Msun/h
-    n = np.rint(mass / (float(mp) * 1e10)).astype(np.int64)
-    keep = n >= min_particles
-    pos = pos / UNIT_LENGTH_CGS * hub / a                 # comoving kpc/h
-    return files[-1], {"mass": mass[keep], "n": n[keep], "position": pos[keep]}
+    keep = np.flatnonzero(n >= min_particles)
+    keep = keep[np.argsort(-mass[keep], kind="stable")]
+    out = {"mass": mass[keep], "n": n[keep], "position": np.mod(pos[keep], box)}
+    if catalogue is not None:
+        import h5py
+        from .io.atomic import atomic_h5
+        with atomic_h5(catalogue) as f:
+            f.attrs.update({"Redshift": z, "LinkingLength": link, "BoxSize": box,
+                            "MinParticles": min_particles, "ParticleType": ptype})
+            f["Mass"] = out["mass"]
+            f["Mass"].attrs["units"] = "Msun/h"
+            f["NumPart"] = out["n"]
+            f["Position"] = out["position"]
+            f["Position"].attrs["units"] = "comoving kpc/h"
+    return out
 
 
 def mass_function(masses, box, bins):

@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import tree as treemod
-from .pm import default_split, pm_accelerations, short_range_factors
+from .pm import default_split, pm_accelerations, short_range_factors, short_range_mean
 from .tree import box_gap2, nearest_image
 
 OPENINGS = ("bh", "relative")
@@ -459,10 +459,12 @@ class Gravity:
         """Support length per particle at scale factor a: min(eps_c, eps_phys,max / a)."""
         return np.minimum(self.by_type, self.max_physical / a)[ptype]
 
-    def accelerations(self, parts, tree, active, acc, pot, acc_long=None, scale_factor=1.0):
+    def accelerations(self, parts, tree, active, acc, pot, acc_long=None, scale_factor=1.0,
+                      long_range=True):
         """Write the gravitational acceleration and potential of the active particles (comoving:
         g_c and phi_c of the comoving positions); the long-range PM part into acc_long if given,
-        else added to acc."""
+        else added to acc; long_range=False: the tree's short range only (the integrator's PM
+        step keeps the mesh part, `long_range`)."""
         a_old = None
         if self.opening == "relative":
             a_old = acc if acc_long is None else acc + acc_long
@@ -479,14 +481,23 @@ class Gravity:
                            err_tol_force=self.err_tol_force, a_old=a_old, G=self.G,
                            active=active, out=(acc, pot, n), period=period, r_s=r_s,
                            r_cut=r_cut)
-        if L > 0:                         # long range on the mesh, from all particles
+        if L > 0 and long_range:          # long range on the mesh, from all particles
             a_long, p_long = pm_accelerations(parts.pos, parts.mass, L, mesh, r_s, self.G)
             ia = np.flatnonzero(active)
             if acc_long is None:
                 acc[ia] += a_long[ia]
             else:
                 acc_long[ia] = a_long[ia]
-            pot[ia] += p_long[ia]
+            pot[ia] += p_long[ia] + short_range_mean(float(parts.mass.sum()), L, r_s, self.G)
+
+    def long_range(self, parts, acc):
+        """The mesh part of every particle: acc[:] = its acceleration; returns its potential
+        (with the box mean of the short range, so that tree + mesh is the zero-mean one)."""
+        r_s, _ = default_split(self.box_size, self.pm_mesh)
+        a_long, p_long = pm_accelerations(parts.pos, parts.mass, self.box_size, self.pm_mesh,
+                                          r_s, self.G)
+        acc[:] = a_long
+        return p_long + short_range_mean(float(parts.mass.sum()), self.box_size, r_s, self.G)
 
     def potential_energy(self, parts, tree, scale_factor=1.0):
         """W = 1/2 sum_i m_i phi_i over all particles (a full walk; comoving phi_c)."""
@@ -540,7 +551,7 @@ def accelerations(pos, mass, softening, *, theta=0.7, G=1.0, box_size=None, open
     if box_size is not None:
         a_long, p_long = pm_accelerations(pos, mass, L, mesh, r_s, G)
         acc += a_long
-        pot += p_long
+        pot += p_long + short_range_mean(float(mass.sum()), L, r_s, G)
     if return_interactions:
         ni = np.empty_like(n_s)
         ni[order] = n_s

@@ -80,11 +80,12 @@ def _span(K, dK, x0, dx, row, lo, hi):
 @njit(cache=True, parallel=True)
 def drift_predict(pos, vel, vel_full, acc, acc_grav, acc_pm, acc_ext, A, A_full, dAdt, h, div_v,
                   gas, ti_begin, time_bin, t_next, t_a, T, ticks, drift, ddt, dim, comoving,
-                  K, dK, x0, dx):
+                  K, dK, x0, dx, f_pm):
     """x += v_full D (D = ∫dt/a² from now to t_next, or t_next - t);  the prediction at t_next
     from the middle of each particle's step, v = v_full + Σ_k acc_k K_k(t_mid, t_next) (hydro,
-    gravity + PM, external), A = max(A_full + dA/dt K_A(t_mid, t_next), A_full/2) (each K is
-    t_next - t_mid in physical time);  H *= exp(div v ddt / d) (gas; ddt the physical time)."""
+    tree gravity, external) + acc_pm f_pm (f_pm = K_g from the middle of the PM step to t_next),
+    A = max(A_full + dA/dt K_A(t_mid, t_next), A_full/2) (each K is t_next - t_mid in physical
+    time);  H *= exp(div v ddt / d) (gas; ddt the physical time)."""
     kh = kg = ke = kA = 0.0
     if comoving:
         kh = table_value(K, dK, x0, dx, HYDRO, t_next)
@@ -102,8 +103,8 @@ def drift_predict(pos, vel, vel_full, acc, acc_grav, acc_pm, acc_ext, A, A_full,
             fh = fg = fe = fA = t_next - t_mid
         for k in range(3):
             pos[i, k] += vel_full[i, k] * drift
-            vel[i, k] = (vel_full[i, k] + acc[i, k] * fh + (acc_grav[i, k] + acc_pm[i, k]) * fg
-                         + acc_ext[i, k] * fe)
+            vel[i, k] = (vel_full[i, k] + acc[i, k] * fh + acc_grav[i, k] * fg
+                         + acc_pm[i, k] * f_pm + acc_ext[i, k] * fe)
         if gas[i]:
             A[i] = max(A_full[i] + dAdt[i] * fA, 0.5 * A_full[i])
             h[i] *= math.exp(min(max(div_v[i] * ddt / dim, -0.7), 0.7))
@@ -111,12 +112,15 @@ def drift_predict(pos, vel, vel_full, acc, acc_grav, acc_pm, acc_ext, A, A_full,
 
 @njit(cache=True)
 def kick(idx, time_bin, ti_begin, t_a, T, ticks, comoving, K, dK, x0, dx, vel, vel_full, acc,
-         acc_grav, acc_pm, acc_ext, A, A_full, dAdt, A_min, close):
+         acc_grav, acc_pm, acc_ext, A, A_full, dAdt, A_min, close, f_pm):
     """Half kicks of the particles idx (step dt = T / 2^b from t_0 = t_a + T ti_begin / ticks),
-    each acceleration with its own factor K_k over the half step (dt/2 in physical time):
-    opening  v_full = v + Σ_k acc_k K_k(t_0, t_mid),   A_full = max(A + dA/dt K_A, A/2);
-    closing  v = v_full += Σ_k acc_k K_k(t_mid, t_1),  A = A_full = max(A_full + dA/dt K_A,
-    A_full/2, A_min)  (A_min aligned with idx, or empty for no floor)."""
+    each acceleration with its own factor K_k over the half step (dt/2 in physical time); the
+    long-range PM acceleration is kicked on the PM step, so v_full holds it to the middle of
+    the PM step, f_pm = K_g from now to there (opening) or from there to now (closing):
+    opening  v_full = v + Σ_k acc_k K_k(t_0, t_mid) + acc_pm f_pm,  A_full = max(A + dA/dt K_A,
+             A/2);
+    closing  v_full += Σ_k acc_k K_k(t_mid, t_1),  v = v_full + acc_pm f_pm,  A = A_full =
+             max(A_full + dA/dt K_A, A_full/2, A_min)  (A_min aligned with idx, or empty)."""
     floor = A_min.shape[0] > 0
     for t in range(idx.shape[0]):
         i = idx[t]
@@ -134,9 +138,8 @@ def kick(idx, time_bin, ti_begin, t_a, T, ticks, comoving, K, dK, x0, dx, vel, v
             fh = fg = fe = fA = half
         if close:
             for k in range(3):
-                vel_full[i, k] += (acc[i, k] * fh + (acc_grav[i, k] + acc_pm[i, k]) * fg
-                                   + acc_ext[i, k] * fe)
-                vel[i, k] = vel_full[i, k]
+                vel_full[i, k] += acc[i, k] * fh + acc_grav[i, k] * fg + acc_ext[i, k] * fe
+                vel[i, k] = vel_full[i, k] + acc_pm[i, k] * f_pm
             a = A_full[i] + dAdt[i] * fA
             if a < 0.5 * A_full[i]:             # comparisons keep a NaN for check_state
                 a = 0.5 * A_full[i]
@@ -146,8 +149,8 @@ def kick(idx, time_bin, ti_begin, t_a, T, ticks, comoving, K, dK, x0, dx, vel, v
             A[i] = a
         else:
             for k in range(3):
-                vel_full[i, k] = (vel[i, k] + acc[i, k] * fh + (acc_grav[i, k] + acc_pm[i, k]) * fg
-                                  + acc_ext[i, k] * fe)
+                vel_full[i, k] = (vel[i, k] + acc[i, k] * fh + acc_grav[i, k] * fg
+                                  + acc_pm[i, k] * f_pm + acc_ext[i, k] * fe)
             a = A[i] + dAdt[i] * fA
             if a < 0.5 * A[i]:
                 a = 0.5 * A[i]
@@ -236,6 +239,11 @@ class Integrator:
         self.e_closed = 0.0          # energy the modules added over completed steps (e_sources)
         self.active_since_build = 0
         self.last = {}               # statistics of the last step, for timesteps.csv
+        # the long-range (PM) force of periodic TreePM on its own step [ti_pm, ti_pm + 2^-pm_bin]
+        self.pm = gravity is not None and gravity.box_size > 0
+        self.pm_open = False         # a PM step under way (its opening half kick given)
+        self.pm_bin = 0
+        self.ti_pm = 0
 
     # -- the background --------------------------------------------------------------------------
     @property
@@ -283,6 +291,8 @@ class Integrator:
         gas = self.gas
         everyone = np.ones(p.n, np.bool_)
         p.A_full[:] = p.A                       # where the first rates start (ctx.u_begin)
+        if self.pm:
+            self._long_range()
         self._forces(everyone, gas, np.zeros(p.n), density=False)   # density: init_entropy
         if self.u_min > 0:
             p.A[gas] = np.maximum(p.A[gas], self.hydro.entropy_floor(p, gas, self._u_min_c()))
@@ -347,7 +357,7 @@ class Integrator:
 
     def _bins(self, dt, sel):
         tl = self.timeline
-        b = tl.bins_for(dt, tl.max_step_bin(self.dt_max))
+        b = tl.bins_for(dt, max(tl.max_step_bin(self.dt_max), self.pm_bin if self.pm_open else 0))
         if np.any(b > ts.MAX_BIN):
             bad = b > ts.MAX_BIN
             ids = self.parts.ids[sel][bad][:5].tolist()
@@ -373,6 +383,8 @@ class Integrator:
         if self.individual and self.limiter:
             self._limit_all(self.seen)
         p.ti_begin[:] = 0
+        if self.pm:
+            self._pm_begin()
         self._open_kick(np.arange(p.n))
 
     def _limit_all(self, sel):
@@ -461,13 +473,69 @@ class Integrator:
         p.ti_begin[wake] = self.ti
         return wake
 
+    # -- the PM step ---------------------------------------------------------------------------
+    # GADGET-2's long-range step (Springel 2005, §3.2; galaxy_physics.md §B): every particle
+    # gets the PM kick at the two ends of a global step that is at least as long as every
+    # particle's, so the mesh is solved once per PM step; v_full holds the PM kick to the middle
+    # of the PM step (the kicks' f_pm), the prediction v adds acc_pm K_g(PM middle, t).
+    DISPLACEMENT = 0.25          # the PM step moves the rms particle by < this min(r_s, spacing)
+
+    def _pm_mid(self):
+        """Timeline value of the middle of the PM step under way (now when none is)."""
+        if not self.pm_open:
+            return self.t
+        tl = self.timeline
+        return tl.t_begin + tl.T * (self.ti_pm / float(ts.TICKS)) + 0.5 * tl.T / float(
+            1 << self.pm_bin)
+
+    def _pm_factor(self, lo, hi):
+        """K_g = ∫ dt / a between the timeline values lo and hi (hi - lo in physical time)."""
+        if not self.pm or lo == hi:
+            return 0.0
+        if not self.comoving:
+            return float(hi - lo)
+        c = self.cosmology
+        return float(c.integral(c.powers[GRAVITY], lo, hi))
+
+    def _long_range(self):
+        """The PM acceleration and potential of every particle at the present positions."""
+        p = self.parts
+        p.extra["pot_pm"] = self.gravity.long_range(p, p.acc_pm)
+
+    def _pm_close(self):
+        """Closing PM half kick of every particle (all end a step at the end of a PM step)."""
+        p = self.parts
+        p.vel_full += p.acc_pm * self._pm_factor(self._pm_mid(), self.t)
+        self.pm_open = False
+
+    def _pm_begin(self):
+        """Begin a PM step now (every particle synchronised, before their opening kicks, which
+        give the PM half kick): its bin is the longest particle step, shortened to the
+        displacement and dt_max limits; the particle steps are cut to it."""
+        p = self.parts
+        tl = self.timeline
+        L, n = self.gravity.box_size, self.gravity.pm_mesh
+        x = p.vel / self.a ** 2 if self.comoving else p.vel          # dx/dt
+        v_rms = math.sqrt(float(np.mean(np.sum(x * x, axis=1))))
+        r_s = 1.25 * L / n
+        dx = self.DISPLACEMENT * min(r_s, L / p.n ** (1.0 / 3.0))
+        dt = np.array([dx / v_rms if v_rms > 0 else np.inf])
+        if self.comoving:
+            dt = self.cosmology.dx_of_dt(dt, self.t)
+        b = int(tl.bins_for(dt, tl.max_step_bin(self.dt_max))[0])
+        b = int(ts.align_to(np.array([max(b, int(p.time_bin.min()))]), self.ti)[0])
+        p.time_bin[:] = np.maximum(p.time_bin, b)
+        self.pm_bin, self.ti_pm, self.pm_open = b, int(self.ti), True
+
     # -- kicks and drift -------------------------------------------------------------------------
     def _kick(self, sel, A_min, close):
         p = self.parts
         tl = self.timeline
         kick(sel, p.time_bin, p.ti_begin, tl.t_begin, tl.T, float(ts.TICKS), self.comoving,
              *self._tables, p.vel, p.vel_full, p.acc, p.acc_grav, p.acc_pm, p.acc_ext, p.A,
-             p.A_full, p.dAdt, A_min, close)
+             p.A_full, p.dAdt, A_min, close,
+             self._pm_factor(self._pm_mid(), self.t) if close else
+             self._pm_factor(self.t, self._pm_mid()))
 
     # energy the modules' rates added: e_closed over completed (half) steps, and for a step under
     # way m du/dt (t - t_0) with the rate of its opening kick, as the prediction has it (to
@@ -538,7 +606,7 @@ class Integrator:
         drift_predict(p.pos, p.vel, p.vel_full, p.acc, p.acc_grav, p.acc_pm, p.acc_ext, p.A,
                       p.A_full, p.dAdt, p.h, p.div_v, self.gas, p.ti_begin, p.time_bin, t_next,
                       tl.t_begin, tl.T, float(ts.TICKS), drift, ddt, float(self.hydro.p.dim),
-                      self.comoving, *self._tables)
+                      self.comoving, *self._tables, self._pm_factor(self._pm_mid(), t_next))
         self.hydro.predict(p, inactive, ddt)
 
     def _gradient_fields(self):
@@ -578,6 +646,12 @@ class Integrator:
         self.ti = ti_next
         self._update_tree(n_active, p.n)
         active = p.ti_begin + ts.dti(p.time_bin) == ti_next       # in the new order
+        if self.pm_open and ti_next == self.ti_pm + int(ts.dti(self.pm_bin)):
+            if not np.all(active):
+                raise RuntimeError(f"the PM step ends at {self.where()} with particles inside "
+                                   "a step")
+            self._pm_close()
+            self._long_range()
         gas = self.gas
         active_gas = active & gas
         bins_active = np.bincount(p.time_bin[active], minlength=1)
@@ -591,6 +665,8 @@ class Integrator:
         kicked = ia
         if ti_next < ts.TICKS:
             self._new_bins(ia)
+            if self.pm and not self.pm_open:
+                self._pm_begin()
             if self.individual and self.limiter:
                 woken = self._wake(active_gas)
                 n_woken = int(woken.sum())
@@ -727,7 +803,10 @@ class Integrator:
             return
         p = self.parts
         self.gravity.accelerations(p, self.tree, active, p.acc_grav, p.pot, acc_long=p.acc_pm,
-                                   scale_factor=self.a)
+                                   scale_factor=self.a, long_range=not self.pm)
+        if self.pm:                             # the mesh part of the PM step
+            ia = np.flatnonzero(active)
+            p.pot[ia] += p.extra["pot_pm"][ia]
 
     def _update_tree(self, n_active, n):
         self.active_since_build += n_active
@@ -766,7 +845,8 @@ class Integrator:
                    "updates": self.updates, "active_since_build": self.active_since_build,
                    "e_closed": self.e_closed,
                    "next_id": int(p.next_id),
-                   "segment": None if tl is None else [tl.t_begin, tl.t_end]}
+                   "segment": None if tl is None else [tl.t_begin, tl.t_end],
+                   "pm": [bool(self.pm_open), int(self.pm_bin), int(self.ti_pm)]}
         return arrays, scalars
 
     def restore(self, arrays: dict, scalars: dict) -> None:
@@ -795,6 +875,9 @@ class Integrator:
         self.active_since_build = scalars["active_since_build"]
         seg = scalars["segment"]
         self.timeline = None if seg is None else ts.Timeline(*seg)
+        self.pm_open, self.pm_bin, self.ti_pm = scalars.get("pm", [False, 0, 0])
+        self.pm_open, self.pm_bin, self.ti_pm = bool(self.pm_open), int(self.pm_bin), int(
+            self.ti_pm)
 
     # -- diagnostics ---------------------------------------------------------------------------
     def check_state(self, sel=None):

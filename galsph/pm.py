@@ -48,7 +48,8 @@ potential m_i sum_{a,b} w_a w_b Phi(p_a - p_b) (a, b over its 8 cells, Phi the m
 a unit mass on one mesh point), so pot_i = sum_{j != i} m_j phi_mesh(i, j) exactly.  phi_long on
 the mesh plus phi_short over the images is the zero-mean Ewald potential (`galsph.ewald`) minus
 the box mean of the short-range part, 4 pi G M r_s^2 / L^3 (M the total mass), because phi_long
-has zero mean and erfc(r/(2 r_s))/r integrates to 4 pi r_s^2.
+has zero mean and erfc(r/(2 r_s))/r integrates to 4 pi r_s^2 (`short_range_mean`, which
+galsph.gravity adds back).
 """
 from __future__ import annotations
 
@@ -67,6 +68,13 @@ def default_split(L, n_mesh):
     """(r_s, r_cut) = (ASMTH L / n_mesh, RCUT r_s)."""
     r_s = ASMTH * L / n_mesh
     return r_s, RCUT * r_s
+
+
+def short_range_mean(M, L, r_s, G=1.0):
+    """4 pi G M r_s^2 / L^3: the box mean of the short-range potential of a mass M spread over
+    the box (∫ erfc(r/(2 r_s))/r d^3r = 4 pi r_s^2), which TreePM adds to the potential to make
+    it the zero-mean (Ewald) one."""
+    return 4.0 * np.pi * G * M * r_s * r_s / L ** 3
 
 
 @njit(cache=True, inline="always")

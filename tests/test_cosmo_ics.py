@@ -409,3 +409,34 @@ def test_bad_input_is_one_line_exit_2(tmp_path, capsys, change, match):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and match in err[0] and "config.toml" in err[0], err
     assert not (run / "output").exists()
+
+
+def test_the_mesh_is_solved_once_per_pm_step(tmp_path, monkeypatch):
+    """The long-range force has its own step (GADGET-2): the mesh is solved at the start and at
+    the end of each PM step only, every particle step fits inside the PM step under way, and
+    every particle ends a step where the PM step ends."""
+    from galsph import gravity
+    from galsph.integrator import Integrator
+    from galsph.run import Run
+    calls, steps = [], []
+    orig_long, orig_step = gravity.Gravity.long_range, Integrator.step
+
+    def long_range(self, parts, acc):
+        calls.append(1)
+        return orig_long(self, parts, acc)
+
+    def step(self, t_stop):
+        out = orig_step(self, t_stop)
+        p = self.parts
+        steps.append((self.pm_open, int(p.time_bin.min()), self.pm_bin))
+        return out
+
+    monkeypatch.setattr(gravity.Gravity, "long_range", long_range)
+    monkeypatch.setattr(Integrator, "step", step)
+    run = _rundir(tmp_path, RUN.replace("z_end = 45.0", "z_end = 40.0"))
+    from galsph import cli
+    Run(run, cli._overrides(["output.progress=false", "time.dt_max=0.05",
+                             "time.eta_grav=0.0002"])).execute()   # particle steps < PM step
+    assert len(steps) >= 8
+    assert all(b >= pm for is_open, b, pm in steps if is_open)
+    assert 2 <= len(calls) < 0.5 * len(steps), (len(calls), len(steps))

@@ -171,5 +171,20 @@ def test_jeans_oscillation_frequency_with_periodic_gravity():
     # gravity against the measured hydro frequency: omega_g^2 = omega_0^2 - 4 pi G rho
     w0 = np.pi / (2 * t0)
     assert tg == pytest.approx(np.pi / (2 * np.sqrt(w0 ** 2 - 0.5 * ck2)), rel=0.03), (tg, t0)
+    # the potential is the zero-mean (Ewald) one, phi_i = sum_{j != i} G m_j psi(x_ij) (softened
+    # within h): 20 of them
+    from galsph.ewald import ewald_pot
+    p = it.parts
+    acc, pot = np.zeros((p.n, 3)), np.zeros(p.n)
+    it.gravity.accelerations(p, it.tree, np.ones(p.n, np.bool_), acc, pot)
+    h = 0.05                                        # the softening: -1/r -> p(r, h) inside h
+    for i in np.linspace(0, p.n - 1, 20).astype(int):
+        d = p.pos[i] - np.delete(p.pos, i, axis=0)
+        d -= np.round(d)
+        r = np.sqrt(np.sum(d * d, axis=1))
+        soft = np.array([gravity.softened(x, h)[1] + 1.0 / x if x < h else 0.0 for x in r])
+        ref = G * np.sum(np.delete(p.mass, i) * (ewald_pot(d, 1.0) + soft))
+        # (tree errors: 1e-3 G M / L; the box mean of the short range is 0.08 G M / L here)
+        assert pot[i] == pytest.approx(ref, abs=1e-3 * G * p.mass.sum()), (i, pot[i], ref)
     e0 = it.energies()
-    assert e0[2] < 0                                # the potential energy is there
+    assert e0[2] == pytest.approx(0.5 * np.sum(p.mass * pot), rel=1e-12)
