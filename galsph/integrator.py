@@ -503,7 +503,8 @@ class Integrator:
         p.extra["pot_pm"] = self.gravity.long_range(p, p.acc_pm)
 
     def _pm_close(self):
-        """Closing PM half kick of every particle (all end a step at the end of a PM step)."""
+        """Closing PM half kick of every particle (all end a step at the end of a PM step),
+        with the mesh force of the end of the step (KDK)."""
         p = self.parts
         p.vel_full += p.acc_pm * self._pm_factor(self._pm_mid(), self.t)
         self.pm_open = False
@@ -650,8 +651,8 @@ class Integrator:
             if not np.all(active):
                 raise RuntimeError(f"the PM step ends at {self.where()} with particles inside "
                                    "a step")
+            self._long_range()                  # the closing PM kick takes the new force
             self._pm_close()
-            self._long_range()
         gas = self.gas
         active_gas = active & gas
         bins_active = np.bincount(p.time_bin[active], minlength=1)

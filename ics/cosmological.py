@@ -159,6 +159,9 @@ def _check(params, ctx):
     if params["resolution"] % 2:
         raise ValueError(f"resolution = {params['resolution']}: must be even (the grid's "
                          "Nyquist mode)")
+    if params["lattice"] == "glass" and params["gas"] and params["resolution"] % 16:
+        raise ValueError(f"resolution = {params['resolution']}: must be a multiple of 16 with "
+                         'lattice = "glass" (the periodic glass tile has 16^3 particles)')
     if not (params["gas"] or params["dark_matter"]):
         raise ValueError("gas = false, dark_matter = false: at least one species")
     om, ob = float(ctx["Omega0"]), float(ctx["OmegaBaryon"])

@@ -96,6 +96,11 @@ MUTANTS = {
     "limiter ignores neighbours active together": Mutant(
         "galsph/integrator.py", "self._limit_active_neighbours(active, active[b > old])", "pass",
         (T,)),
+    "PM step closed with the mesh force of its start": Mutant(
+        "galsph/integrator.py",
+        "            self._long_range()                  # the closing PM kick takes the new force\n"
+        "            self._pm_close()\n",
+        "            self._pm_close()\n            self._long_range()\n", ("tests/test_cosmo_ics.py",)),
     "wake-up: opening kick from the old half-kicked state": Mutant(
         "galsph/integrator.py", "vel_full[i, k] = (vel[i, k] + acc[i, k] * fh",
         "vel_full[i, k] = (vel_full[i, k] + acc[i, k] * fh", (T,)),

@@ -440,3 +440,21 @@ def test_the_mesh_is_solved_once_per_pm_step(tmp_path, monkeypatch):
     assert len(steps) >= 8
     assert all(b >= pm for is_open, b, pm in steps if is_open)
     assert 2 <= len(calls) < 0.5 * len(steps), (len(calls), len(steps))
+
+
+def test_layzer_irvine_of_a_dark_matter_box(tmp_path):
+    """16^3 dark matter in 25 Mpc/h from z = 49 to 3: d(K + W)/dt + H (2K + W) = 0 holds to
+    3e-3 of the largest |W| (W zero-mean, so the lattice's constant comoving W_c > 0 drops
+    out).  Measured 1.5e-3; closing the PM step with the mesh force of its start gives 5.8e-3."""
+    from galsph import cli
+    from galsph.run import Run
+    run = _rundir(tmp_path, RUN.replace("resolution = 8", "resolution = 16\ngas = false")
+                  .replace("z_end = 45.0", "z_end = 3.0"))
+    Run(run, cli._overrides(["output.progress=false", "time.dt_max=0.05"])).execute()
+    e = np.genfromtxt(run / "output" / "energy.csv", delimiter=",", names=True)
+    a, K, W = e["a"], e["kinetic"], e["potential"]
+    s = 2 * K + W
+    integral = np.concatenate([[0.0], np.cumsum(0.5 * (s[1:] + s[:-1]) * np.diff(np.log(a)))])
+    residual = (K + W - (K[0] + W[0]) + integral) / np.maximum.accumulate(np.abs(W))
+    assert a[-1] == pytest.approx(0.25) and len(a) > 100
+    assert np.max(np.abs(residual)) < 3e-3

@@ -254,7 +254,7 @@ def test_state_check_finds_each_bad_field_and_kick_keeps_nan():
     p.dAdt[1] = np.nan
     kick(np.array([1]), p.time_bin, p.ti_begin, 0.0, 1.0, 1.0, False, np.zeros((6, 2)),
          np.zeros((6, 2)), 0.0, 1.0, p.vel, p.vel_full, p.acc, p.acc_grav, p.acc_pm, p.acc_ext,
-         p.A, p.A_full, p.dAdt, np.zeros(0), True)
+         p.A, p.A_full, p.dAdt, np.zeros(0), True, 0.0)
     assert np.isnan(p.A[1]) and not state_ok(idx, *args())
 
 

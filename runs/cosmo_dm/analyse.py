@@ -11,8 +11,8 @@ each run prints, at every snapshot:
   - the number of FoF (b = 0.2) halos with >= 100 particles;
 and, at z = 0, the FoF mass function against Warren et al. (2006), the FoF fit of colossus,
 bin by bin in Poisson sigmas (halos.hdf5 in the output directory is the catalogue); the
-Layzer-Irvine residual max |(K + W) - (K + W)_0 + ∫ (2K + W) dln a| / |W| over the run (from
-energy.csv), which must be < 1 %; the 1LPT/2LPT power ratio at each z (transients).
+Layzer-Irvine residual max |(K + W) - (K + W)_0 + ∫ (2K + W) dln a| / max |W| over the run
+(from energy.csv), which must be < 1 %; the 1LPT/2LPT power ratio at each z (transients).
 Writes cosmo_dm.png.
 """
 import subprocess
@@ -49,13 +49,17 @@ def snapshot_power(path, n_mesh):
 
 
 def layzer_irvine(energy_csv):
-    """(a, residual / |W|): (K + W) - (K + W)_0 + ∫ (2K + W) dln a (trapezoid over the rows)."""
+    """(a, residual / max |W| so far): (K + W) - (K + W)_0 + ∫ (2K + W) dln a (trapezoid over
+    the rows).  W is the zero-mean (Ewald) potential energy; the lattice of the initial
+    conditions has W > 0 in that convention (a constant comoving W_c, which satisfies the
+    equation by itself), so W crosses zero early and the residual is measured against the
+    largest |W| reached."""
     e = np.genfromtxt(energy_csv, delimiter=",", names=True)
     a, K, W = e["a"], e["kinetic"], e["potential"]
     lna = np.log(a)
     integral = np.concatenate([[0.0], np.cumsum(0.5 * (2 * K + W)[1:] * np.diff(lna)
                                                 + 0.5 * (2 * K + W)[:-1] * np.diff(lna))])
-    return a, (K + W - (K[0] + W[0]) + integral) / np.abs(W)
+    return a, (K + W - (K[0] + W[0]) + integral) / np.maximum.accumulate(np.abs(W))
 
 
 def main():
@@ -137,14 +141,14 @@ def main():
                                 label="Warren et al. 2006")
         a_li, li = layzer_irvine(outdir / "energy.csv")
         worst = float(np.max(np.abs(li)))
-        print(f"{label}: Layzer-Irvine max |residual| / |W| = {worst:.2e}"
+        print(f"{label}: Layzer-Irvine max |residual| / max |W| = {worst:.2e}"
               + ("  > 1 %" if worst > 0.01 else ""))
         ok &= worst <= 0.01
         ax[1, 1].semilogx(a_li, li, label=label)
     ax[1, 0].set(xscale="log", yscale="log", xlabel="M [Msun/h]",
                  ylabel="dn/dlog$_{10}$M [h$^3$ Mpc$^{-3}$]", title=f"z = 0, >= {MIN_N} particles")
     ax[1, 0].legend(fontsize=8)
-    ax[1, 1].set(xlabel="a", ylabel="Layzer-Irvine residual / |W|",
+    ax[1, 1].set(xlabel="a", ylabel="Layzer-Irvine residual / max |W|",
                  title="d(K+W)/dt + H(2K+W) = 0")
     ax[1, 1].legend(fontsize=8)
     if "1LPT" in spectra and "2LPT" in spectra:
