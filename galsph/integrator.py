@@ -56,6 +56,7 @@ from numba import njit, prange
 
 from . import timestep as ts
 from . import tree as treemod
+from .pm import default_split
 from .timestep import DRIFT, ENTROPY, EXTERNAL, GRAVITY, HYDRO, table_value
 from .coupling import StepContext
 from .hydro import Frame, Hydro
@@ -518,7 +519,7 @@ class Integrator:
         L, n = self.gravity.box_size, self.gravity.pm_mesh
         x = p.vel / self.a ** 2 if self.comoving else p.vel          # dx/dt
         v_rms = math.sqrt(float(np.mean(np.sum(x * x, axis=1))))
-        r_s = 1.25 * L / n
+        r_s, _ = default_split(L, n)
         dx = self.DISPLACEMENT * min(r_s, L / p.n ** (1.0 / 3.0))
         dt = np.array([dx / v_rms if v_rms > 0 else np.inf])
         if self.comoving:
