@@ -16,11 +16,16 @@ import numpy as np
 from numba import njit
 
 from .kernels import KERNELS, w_and_dw
+from .units import UNIT_MASS_CGS
 from .kernels import sigma as kernel_sigma
 
 
-def load(path):
-    """yt.load with the unit base written in the snapshot header (identical for default units)."""
+def load(path, mean_molecular_weight=None):
+    """yt.load with the unit base written in the snapshot header (identical for default units)
+    and, for gas without `ElectronAbundance` (no cooling), a mean molecular weight for yt's
+    ("gas", "temperature"): `mean_molecular_weight`, else the run's [hydro]
+    mean_molecular_weight from the snapshot's parameters (yt's own default is fully ionised
+    primordial gas, mu = 0.59)."""
     import h5py
     import yt
     with h5py.File(path, "r") as f:
@@ -28,7 +33,15 @@ def load(path):
         base = {"UnitLength_in_cm": float(h["UnitLength_In_CGS"]),
                 "UnitMass_in_g": float(h["UnitMass_In_CGS"]),
                 "UnitVelocity_in_cm_per_s": float(h["UnitVelocity_In_CGS"])}
-    return yt.load(str(path), unit_base=base)
+        mu = mean_molecular_weight
+        if mu is None and "Parameters" in f:
+            mu = f["Parameters"].attrs.get("hydro:mean_molecular_weight")
+        if "PartType0/ElectronAbundance" in f:
+            mu = None
+    ds = yt.load(str(path), unit_base=base)
+    if mu is not None:
+        ds.mu = float(mu)   # read when the temperature is derived (yt's HDF5 Gadget/GIZMO
+    return ds               # datasets take no mean_molecular_weight argument)
 
 
 def snapshots(outdir):
@@ -238,6 +251,105 @@ def halos(snapshot, catalogue=None, link=0.2, ptype="PartType1", min_particles=3
             f["Position"] = out["position"]
             f["Position"].attrs["units"] = "comoving kpc/h"
     return out
+
+
+def spherical_overdensity(snapshot, centres, masses, contrast=200.0):
+    """R_Δ (comoving kpc/h), M_Δ and the gas mass inside it (Msun/h) about each halo of
+    `centres` (comoving kpc/h) and `masses` (Msun/h, e.g. FoF), Δ = `contrast` times the
+    critical density at the snapshot's z: the radius where the mean enclosed density of all
+    particles falls to Δ ρ_crit(z).  Each centre is first moved to the densest dark matter by a
+    shrinking sphere (Power et al. 2003: 0.85 of the radius per pass down to 20 particles) from
+    R = (3 M / 4π Δ ρ_crit)^(1/3).  In comoving units ρ_crit(z) a^3 = ρ̄_m (Ω_m + Ω_k a +
+    Ω_Λ a^3) / Ω_m, so only the box's mean density enters.  Returns a dict of arrays "centre",
+    "R", "M", "M_gas" (NaN where no radius inside L/4 reaches Δ)."""
+    from scipy.spatial import cKDTree
+    from .io.snapshot import read_snapshot
+    parts, hd = read_snapshot(snapshot)
+    a, L = float(hd["Time"]), float(hd["BoxSize"])
+    om, ol = float(hd["Omega0"]), float(hd["OmegaLambda"])
+    to_msun_h = float(hd["UnitMass_In_CGS"]) / (UNIT_MASS_CGS / 1e10)
+    pos, mass, gas = np.mod(parts.pos, L), parts.mass, parts.ptype == 0
+    rho_m = mass.sum() / L ** 3
+    threshold = contrast * rho_m * (om + (1.0 - om - ol) * a + ol * a ** 3) / om
+    tree = cKDTree(pos, boxsize=L)
+    dm_tree = cKDTree(pos[~gas], boxsize=L)
+    dm_pos, dm_mass = pos[~gas], mass[~gas]
+    out = {k: np.full(len(centres), np.nan) for k in ("R", "M", "M_gas")}
+    out["centre"] = np.array(centres, dtype=float).reshape(-1, 3).copy()
+    r_start = np.cbrt(3.0 * np.asarray(masses, dtype=float) / to_msun_h
+                      / (4.0 * np.pi * threshold)) * np.ones(len(out["centre"]))
+    for i, c in enumerate(out["centre"]):
+        r = r_start[i]
+        while True:
+            idx = dm_tree.query_ball_point(c, r)
+            if len(idx) < 20:
+                break
+            d = _minimum_image(dm_pos[idx] - c, L)
+            c = np.mod(c + np.sum(dm_mass[idx, None] * d, axis=0) / dm_mass[idx].sum(), L)
+            r *= 0.85
+        out["centre"][i] = c
+        r_max = L / 4
+        idx = np.asarray(tree.query_ball_point(c, r_max))
+        d = np.sqrt(np.sum(_minimum_image(pos[idx] - c, L) ** 2, axis=1))
+        order = np.argsort(d)
+        d, m, g = d[order], mass[idx][order], gas[idx][order]
+        inside = np.cumsum(m) / (4.0 / 3.0 * np.pi * np.maximum(d, 1e-30) ** 3)
+        below = np.flatnonzero(inside[1:] < threshold) + 1
+        if below.size == 0:
+            continue
+        k = below[0]                  # first particle whose sphere is below Δ: R between k-1, k
+        out["R"][i] = d[k - 1]
+        out["M"][i] = m[:k].sum() * to_msun_h
+        out["M_gas"][i] = m[:k][g[:k]].sum() * to_msun_h
+    return out
+
+
+def _minimum_image(d, L):
+    return d - L * np.rint(d / L)
+
+
+# -- yt plots --------------------------------------------------------------------------------------
+
+def projection(snapshot, out=None, axis="z", width=None, fields=(("gas", "density"),
+               ("gas", "temperature")), mean_molecular_weight=None):
+    """yt ProjectionPlot of `fields` of a snapshot through the whole box along `axis` (width:
+    a (value, unit) pair, default the box, e.g. (25, "Mpccm/h")): the column density, and the
+    density-weighted mean of any other field.  Saved to `out` (a name prefix or directory) if
+    given; returns {field: yt plot}."""
+    import yt
+    ds = load(snapshot, mean_molecular_weight)
+    if width is None:
+        width = (float(ds.domain_width[0].to("kpccm/h")), "kpccm/h")
+    plots = {}
+    for field in fields:
+        weight = None if field[1] == "density" else ("gas", "density")
+        p = yt.ProjectionPlot(ds, axis, field, weight_field=weight, width=width,
+                              buff_size=(800, 800))
+        if field[1] == "temperature":
+            p.set_cmap(field, "hot")
+        if out is not None:
+            p.save(str(out))
+        plots[field] = p
+    return plots
+
+
+def phase_diagram(snapshot, x_bins=np.linspace(-1.5, 3.5, 51), y_bins=None,
+                  mean_molecular_weight=None):
+    """The gas's mass in bins of log10(ρ/ρ̄_gas) and log10(T/K) from yt's fields (T as `load`
+    gives it): (x edges, y edges, mass fraction per bin), and the per-particle
+    (log ρ/ρ̄, log T, mass) it was binned from."""
+    ad = load(snapshot, mean_molecular_weight).all_data()
+    rho = ad["gas", "density"].to("g/cm**3").d
+    m = ad["gas", "mass"].to("Msun").d
+    T = ad["gas", "temperature"].to("K").d
+    ds = ad.ds
+    mean = m.sum() / float(ds.domain_width.prod().to("cm**3")) * float(
+        ds.quan(1.0, "Msun").to("g"))
+    x, y = np.log10(rho / mean), np.log10(T)
+    if y_bins is None:
+        y_bins = np.linspace(np.floor(y.min()), np.ceil(y.max()), 51)
+    H, xe, ye = np.histogram2d(x, y, bins=(x_bins, y_bins), weights=m / m.sum())
+    return xe, ye, H, (x, y, m)
 
 
 def mass_function(masses, box, bins):

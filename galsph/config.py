@@ -104,7 +104,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "min_u": _num(0.0, default=0.0, help="floor on the specific internal energy (code units)"),
         "min_temperature": _num(0.0, default=0.0, help="floor on the temperature in K (with "
                                                        "mean_molecular_weight)"),
-        "mean_molecular_weight": _num(0.0, 100.0, default=0.59, excl=True),
+        "mean_molecular_weight": _num(0.0, 100.0, default=0.59, excl=True,
+                                      help="mu of min_temperature and of the temperature "
+                                           "galsph.analysis.load gives yt (no cooling)"),
     },
     "time": {
         "courant": _num(0.0, 1.0, default=0.1, excl=True),

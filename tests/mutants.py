@@ -44,6 +44,7 @@ L = "tests/test_lagrangian.py"
 C = "tests/test_comoving.py"
 K = "tests/test_coupling.py"
 CO = "tests/test_cooling.py"
+CI, LI = "tests/test_cosmo_ics.py", "tests/test_linear.py"
 
 MUTANTS = {
     "grad-h factor F = 0": Mutant(
@@ -181,6 +182,40 @@ MUTANTS = {
     "module rates: opening half solved over the whole step": Mutant(
         "galsph/integrator.py", "t0 + 0.5 * self.timeline.dt(p.time_bin[sel])",
         "t0 + self.timeline.dt(p.time_bin[sel])", (CO, K)),
+    "ICs: psi1 = -i k delta / k^2": Mutant(
+        "ics/cosmological.py", "psi1 = [1j * k * delta_k / k2 for k in ks]",
+        "psi1 = [-1j * k * delta_k / k2 for k in ks]", (CI,)),
+    "ICs: psi2 with the sign of psi1": Mutant(
+        "ics/cosmological.py", "psi2 = [-1j * k * S_k / k2 for k in ks]",
+        "psi2 = [1j * k * S_k / k2 for k in ks]", (CI,)),
+    "ICs: velocities without f1": Mutant(
+        "ics/cosmological.py", "vel = aH * f1 * D1 * f1g", "vel = aH * D1 * f1g", (CI,)),
+    "ICs: D2 divided by D1(1), not D1(1)^2": Mutant(
+        "ics/cosmological.py", "float(growth.D2(a)) / D0 ** 2", "float(growth.D2(a)) / D0",
+        (CI,)),
+    "ICs: delta_k with a (2 pi)^3 in the variance": Mutant(
+        "ics/cosmological.py", "np.sqrt(P / L ** 3)", "np.sqrt(P / L ** 3 / (2 * np.pi) ** 3)",
+        (CI,)),
+    "ICs: k passed to P(k) in h/kpc": Mutant(
+        "ics/cosmological.py", "P = power(kmag * 1e3) * 1e9", "P = power(kmag) * 1e9", (CI,)),
+    "ICs: gas offset the dark matter's way": Mutant(
+        "ics/cosmological.py", "shift, omega = -0.5 * (om - ob) / om * spacing, ob",
+        "shift, omega = 0.5 * (om - ob) / om * spacing, ob", (CI,)),
+    "growth: D2 started at +3/7 a^2": Mutant(
+        "physics/linear.py", "[d1, d1p, -3.0 / 7.0 * d1 ** 2, -6.0 / 7.0 * d1 * d1p]",
+        "[d1, d1p, 3.0 / 7.0 * d1 ** 2, 6.0 / 7.0 * d1 * d1p]", (LI,)),
+    "growth: D2 source +D1^2": Mutant(
+        "physics/linear.py", "1.5 * om * (d2 - d1 * d1)", "1.5 * om * (d2 + d1 * d1)", (LI,)),
+    "growth: dlnE/dx without radiation's 4": Mutant(
+        "physics/linear.py", "dlnE = -(4.0 * Or / a ** 4", "dlnE = -(3.0 * Or / a ** 4", (LI,)),
+    "Eisenstein-Hu: Theta instead of Theta^2": Mutant(
+        "physics/linear.py", "q = k * theta ** 2 / gamma_eff", "q = k * theta / gamma_eff",
+        (LI,)),
+    "power spectrum: CIC window kept": Mutant(
+        "galsph/analysis.py", "    return delta_k / w\n", "    return delta_k\n", (CI,)),
+    "SO radius: rho_crit(z) without Omega_Lambda": Mutant(
+        "galsph/analysis.py", "(om + (1.0 - om - ol) * a + ol * a ** 3) / om",
+        "(om + (1.0 - om - ol) * a) / om", ("tests/test_halos.py",)),
 }
 
 

@@ -160,7 +160,8 @@ def test_species_masses_offsets_and_temperature():
 @pytest.mark.parametrize("order", [1, 2])
 def test_displacements_and_velocities_follow_the_growing_mode(order):
     """v_pec = a H f1 D1 ψ1 (+ a H f2 D2 ψ2): first order, v = a H f1 (x - q) particle by
-    particle; second order, the parts recombine with D2/D1^2 and f2 of the growth solution."""
+    particle; second order, the parts recombine with f2 of the growth solution, and are
+    D1(a)/D1(1) ψ1 and D2(a)/D1(1)^2 ψ2 of the unit-growth fields."""
     n, z = 16, 49.0
     p = _make(resolution=n, lpt_order=order, gas=False, ctx=_ctx(z))
     g, D1, aH = _growth(z)
@@ -176,6 +177,13 @@ def test_displacements_and_velocities_follow_the_growing_mode(order):
     assert D2 < 0
     f1, f2 = float(g.f1(a)), float(g.f2(a))
     np.testing.assert_allclose(p.vel, aH * (f1 * d1 + f2 * d2), rtol=1e-7, atol=1e-7)
+    params = _params(resolution=n, lpt_order=2, gas=False)
+    delta = cic.linear_field(n, L, cic.power_spectrum(params, _ctx(z)), params["seed"])
+    psi1, psi2 = cic.displacement_fields(delta, n, L, 2)   # unit growth, a = 1 normalisation
+    D1 = float(g.D1(a)) / float(g.D1(1.0))
+    for want, (Dk, psi) in ((d1, (D1, psi1)), (d2, (D2, psi2))):
+        np.testing.assert_allclose(want, Dk * cic._on_grid(psi, n, L, 0.0).reshape(3, -1).T,
+                                   rtol=1e-6, atol=1e-6 * np.abs(want).max())
     rms1, rms2 = np.sqrt(np.mean(d1 ** 2)), np.sqrt(np.mean(d2 ** 2))
     assert 1e-4 < rms2 / rms1 < 0.05          # second order: ~ D1 σ_δ smaller at z = 49
 
@@ -317,6 +325,34 @@ def test_ics_file_is_gadget_and_runs_again(tmp_path):
     np.testing.assert_allclose(q.pos[o2], p.pos[order], atol=1e-9 * L)
     np.testing.assert_allclose(q.vel[o2], p.vel[order], rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(q.rho[o2][:512], p.rho[order][:512], rtol=1e-6)
+
+
+def test_yt_reads_a_cosmological_snapshot(tmp_path):
+    """yt.load(snapshot) with no arguments: a cosmological data set with the run's z and
+    cosmology, lengths in comoving kpc/h (the box 25 Mpc/h), the gas's mean density
+    Omega_b rho_crit (1+z)^3 physical.  galsph.analysis.load adds the run's mean molecular
+    weight: ("gas", "temperature") is then the ICs' CMB-coupled 45.1 K at z = 49 when [hydro]
+    mean_molecular_weight is the ICs' 1.22, and scales as mu at another."""
+    yt = pytest.importorskip("yt")
+    from galsph import analysis, cli
+    from galsph.run import Run
+    T0 = 2.7255 * 50 ** 2 / 151
+    for mu in (1.22, 0.59):
+        run = _rundir(tmp_path, RUN + f"[hydro]\nmean_molecular_weight = {mu}\n", f"mu{mu}")
+        Run(run, cli._overrides(["output.progress=false", "output.redshifts=[]"])).execute()
+        first = sorted((run / "output").glob("snapshot_*.hdf5"))[0]
+        ds = yt.load(str(first))
+        assert ds.cosmological_simulation and ds.current_redshift == pytest.approx(49.0)
+        assert (ds.hubble_constant, ds.omega_matter, ds.omega_lambda) == pytest.approx(
+            (HP, OM, OL))
+        assert float(ds.domain_width[0].to("Mpccm/h")) == pytest.approx(25.0, rel=1e-12)
+        assert float(ds.domain_width[0].to("Mpc")) == pytest.approx(25.0 / HP / 50, rel=1e-12)
+        ad = ds.all_data()
+        rho_crit = 3 * (100 * HP * 1e5 / 3.0856775814913673e24) ** 2 / (8 * np.pi * 6.6743e-8)
+        mean = ad["gas", "mass"].sum().to("g") / ds.domain_width.prod().to("cm**3")
+        assert float(mean) == pytest.approx(OB * rho_crit * 50 ** 3, rel=1e-3)
+        T = analysis.load(first).all_data()["gas", "temperature"].to("K").d
+        np.testing.assert_allclose(T, T0 * mu / 1.22, rtol=2e-3)     # yt's m_p, galsph's m_H
 
 
 def _split_file(src, dst_stem, n_files):

@@ -68,3 +68,41 @@ def test_mass_function_counts_and_poisson_errors():
     np.testing.assert_allclose(dn, counts / 50.0 ** 3 / 0.5)
     np.testing.assert_allclose(err, np.sqrt(counts) / 50.0 ** 3 / 0.5)
     np.testing.assert_allclose(centres, [11.25, 11.75, 12.25])
+
+
+def test_spherical_overdensity_of_an_isothermal_sphere(tmp_path):
+    """A singular isothermal sphere, M(<r) = M_0 r / r_0 (radii uniform in [0, r_0]), of
+    dark matter and gas in the mass ratio 5:1, centred near a box corner and started from a
+    centre 40 kpc/h off: mean enclosed density 3 M_0 / (4π r_0 r^2), so R_200 = (3 M_0 /
+    (4π r_0 200 ρ_crit(z)))^(1/2) with ρ_crit(z) a^3 = ρ̄_m E(z)^2 a^3 / Ω_m (astropy's E(z),
+    ρ̄_m the box's mean); M_200 = M_0 R_200 / r_0 and the gas a sixth of it, to the sampling
+    noise; the centre is found to 1 % of R_200."""
+    from astropy.cosmology import FlatLambdaCDM
+    from galsph.io.snapshot import write_snapshot
+    from galsph.particles import Particles
+    rng = np.random.default_rng(3)
+    n, r0, a = 60000, 2000.0, 0.5
+    r = rng.uniform(0, r0, n)
+    u = rng.normal(size=(n, 3))
+    centre = np.array([100.0, 9950.0, 30.0])
+    pos = np.mod(centre + r[:, None] * u / np.linalg.norm(u, axis=1)[:, None], L)
+    parts = Particles.empty(n)
+    parts.pos[:] = pos
+    parts.ptype[:] = np.where(np.arange(n) % 6 == 0, 0, 1)
+    parts.mass[:] = M_P
+    parts.ids[:] = np.arange(1, n + 1)
+    parts.rho[:] = parts.rho_bar[:] = parts.h[:] = parts.A[:] = 1.0
+    cosmo = {"Omega0": 0.3, "OmegaLambda": 0.7, "OmegaBaryon": 0.05, "HubbleParam": 0.7}
+    write_snapshot(tmp_path / "sis.hdf5", parts, time=a, box_size=[L] * 3, dimensions=3,
+                   gamma=5 / 3, scheme="pressure-entropy", kernel="cubic", comoving=True,
+                   cosmology=cosmo)
+    so = analysis.spherical_overdensity(tmp_path / "sis.hdf5", [centre + 40.0], [1e13])
+    rho_c = n * M_P / L ** 3 / 0.3 * FlatLambdaCDM(70, 0.3).efunc(1 / a - 1) ** 2 * a ** 3
+    M0 = n * M_P
+    R200 = np.sqrt(3 * M0 / (4 * np.pi * r0 * 200 * rho_c))
+    assert 100 < R200 < 0.8 * r0
+    assert so["R"][0] == pytest.approx(R200, rel=0.02)
+    assert so["M"][0] == pytest.approx(M0 * R200 / r0 * 1e10, rel=0.03)
+    assert so["M_gas"][0] / so["M"][0] == pytest.approx(1 / 6, rel=0.03)
+    d = so["centre"][0] - centre
+    assert np.linalg.norm(d - L * np.round(d / L)) < 0.01 * R200

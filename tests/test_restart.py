@@ -39,6 +39,10 @@ PROBLEMS = {   # small versions of the run directories, individual timesteps (th
     # (dt_max large: the gravity criterion spreads the bins)
     "zeldovich": ("zeldovich_pancake", ["ics.resolution=8", "cosmology.z_end=30.0",
                                         "time.dt_max=1.0", "output.redshifts=[60.0]"]),
+    # a cosmological box from its own 2LPT ICs: the PM step (its own timeline, here cut by
+    # the displacement limit) under way
+    "cosmo_gas": ("cosmo_gas", ["ics.resolution=8", "cosmology.z_end=15.0", "time.dt_max=1.0",
+                                "output.redshifts=[33.0]"]),
 }
 
 
@@ -104,6 +108,9 @@ def test_restart_is_bit_exact(tmp_path, problem, threads):
         assert meta["integrator"]["ti"] < 2 ** 56
         if not problem.startswith("turbulence"):     # (uniform gas: one bin for all)
             assert len(np.unique(mid["particles/time_bin"])) > 1
+        if problem == "cosmo_gas":                      # stopped inside a PM step
+            is_open, _, ti_pm = meta["integrator"]["pm"]
+            assert is_open and ti_pm < meta["integrator"]["ti"]
         if problem == "turbulence_gravity":             # 432 particles: at least 16 cells
             assert meta["pm_mesh"] == 16
         out = Run(split, _overrides(sets), restart=True).execute()
