@@ -188,6 +188,26 @@ def test_displacements_and_velocities_follow_the_growing_mode(order):
     assert 1e-4 < rms2 / rms1 < 0.05          # second order: ~ D1 σ_δ smaller at z = 49
 
 
+def test_cic_modes_divide_out_the_window():
+    """200,000 particles drawn from ρ ∝ 1 + ε cos(k x), k = 8 k_f, on a 32^3 mesh (the mesh's
+    Nyquist/2, where the CIC window is sinc^2(π/4) = 0.81): δ_k = ε/2 at (±8, 0, 0) to the
+    Poisson noise (1/√N), the other modes noise; and power_spectrum's shell 8 holds those two
+    modes' power V ε^2/4 over its modes, the shot noise V/N removed."""
+    rng = np.random.default_rng(5)
+    eps, m, N = 0.5, 8, 200_000
+    x = rng.uniform(0, L, 4 * N)
+    keep = rng.uniform(0, 1 + eps, x.size) < 1 + eps * np.cos(2 * np.pi * m * x / L)
+    x = x[keep][:N]
+    pos = np.column_stack([x, rng.uniform(0, L, (N, 2))])
+    d = density_modes(pos, np.ones(N), L, 32)
+    noise = 4 / np.sqrt(N)
+    assert abs(d[m, 0, 0] - eps / 2) < noise and abs(d[-m, 0, 0] - eps / 2) < noise
+    assert abs(d[0, m, 0]) < noise and abs(d[m, m, 0]) < noise
+    k, P, modes = power_spectrum(pos, np.ones(N), L, 32)
+    i = np.argmin(np.abs(k * L / (2 * np.pi) - m))
+    assert P[i] * modes[i] == pytest.approx(L ** 3 * eps ** 2 / 4 * 2, rel=0.05)
+
+
 def test_particle_density_is_the_linear_field_and_spectrum():
     """The CIC density of the dark matter at z = 49 (on a mesh of 4 n: a mesh of the lattice's
     own spacing aliases it, r = 0.95) is D1 times the input field, mode by mode: over
@@ -476,6 +496,78 @@ def test_the_mesh_is_solved_once_per_pm_step(tmp_path, monkeypatch):
     assert len(steps) >= 8
     assert all(b >= pm for is_open, b, pm in steps if is_open)
     assert 2 <= len(calls) < 0.5 * len(steps), (len(calls), len(steps))
+
+
+def _plane_wave_ics(path, n, mode, amplitude, a_i, H0=0.1):
+    """A GADGET IC file: dark matter on the n^3 lattice at (i + ½) L/n, displaced by
+    ψ = amplitude k̂ sin(k·q) along k = 2π mode / L, with the growing-mode velocity of
+    Einstein-de Sitter (v_pec = a H ψ, H = H0 a^-3/2); Ω0 = 1."""
+    i = (np.arange(n) + 0.5) * L / n
+    q = np.stack(np.meshgrid(i, i, i, indexing="ij"), -1).reshape(-1, 3)
+    k = 2 * np.pi * np.asarray(mode, float) / L
+    psi = amplitude * k / np.linalg.norm(k) * np.sin(q @ k)[:, None]
+    rho_crit = 3 * H0 ** 2 / (8 * np.pi * G_CODE)
+    with h5py.File(path, "w") as f:
+        h = f.create_group("Header")
+        h.attrs.update(dict(Time=a_i, Redshift=1 / a_i - 1, BoxSize=L, Omega0=1.0,
+                            OmegaLambda=0.0, HubbleParam=HP, NumFilesPerSnapshot=1,
+                            NumPart_ThisFile=np.array([0, n ** 3, 0, 0, 0, 0]),
+                            NumPart_Total=np.array([0, n ** 3, 0, 0, 0, 0]),
+                            MassTable=np.array([0, rho_crit * L ** 3 / n ** 3, 0, 0, 0, 0])))
+        g = f.create_group("PartType1")
+        g["Coordinates"] = q + psi
+        g["Velocities"] = H0 * a_i ** -0.5 * psi / np.sqrt(a_i)      # sqrt(a) dx/dt
+        g["ParticleIDs"] = np.arange(1, n ** 3 + 1)
+    return q, psi
+
+
+def test_a_plane_wave_grows_as_the_lattice_linear_theory(tmp_path):
+    """One longitudinal mode, k = (1, 1, 0) 2π/L, on a 16^3 lattice in Einstein-de Sitter from
+    z = 49 to 3 (TreePM, individual steps): the lattice's force on the displaced particles is
+    ε 4πGρ̄ψ, with ε measured here from the same gravity (0.98 for this mode: a lattice is not a
+    fluid at kΔ = 0.56; Joyce et al. 2005), so the mode grows as δ'' + δ'/2 = (3/2) ε δ in ln a:
+    A+ (a/a_i)^α+ + A- (a/a_i)^α-, α± = (-1 ± √(1 + 24ε))/4, with A± from the ICs' δ' = δ.
+    The measured amplitude follows it to 2e-3 (2.6 % below the fluid's a/a_i by z = 3)."""
+    from galsph import cli
+    from galsph.gravity import accelerations
+    from galsph.run import Run
+    n, mode, amp, a_i = 16, (1, 1, 0), 1e-3 * L / 16, 0.02
+    text = RUN.replace("Omega0 = 0.3", "Omega0 = 1.0").replace("OmegaLambda = 0.7",
+                                                               "OmegaLambda = 0.0")
+    text = text.replace("OmegaBaryon = 0.048", "OmegaBaryon = 0.0").replace(
+        "z_end = 45.0", "z_end = 3.0").replace('problem = "cosmological"\nresolution = 8',
+                                               'problem = "file"\npath = "ics.hdf5"')
+    text = text.replace("softening = { gas = 250.0, dm = 250.0, stars = 250.0 }",
+                        "softening = { gas = 40.0, dm = 40.0, stars = 40.0 }")
+    run = _rundir(tmp_path, text)
+    q, psi = _plane_wave_ics(run / "ics.hdf5", n, mode, amp, a_i)
+    m = np.full(n ** 3, 3 * 0.01 / (8 * np.pi * G_CODE) * L ** 3 / n ** 3)
+    kick = [accelerations(q + s * psi, m, 40.0, G=G_CODE, box_size=L, pm_mesh=16)[0]
+            for s in (1, -1)]
+    four_pi_G_rho = 4 * np.pi * G_CODE * m.sum() / L ** 3
+    eps = np.sum(0.5 * (kick[0] - kick[1]) * psi) / np.sum(psi * psi) / four_pi_G_rho
+    assert 0.97 < eps < 0.99
+    Run(run, cli._overrides(["output.progress=false", "time.dt_max=0.025",
+                             "output.redshifts=[20.0, 10.0, 5.0]"])).execute()
+    root = np.sqrt(1 + 24 * eps)
+    ap, am = (-1 + root) / 4, (-1 - root) / 4
+    Ap = (1 - am) / (ap - am)
+    khat = np.array(mode, float) / np.linalg.norm(mode)
+    s = psi @ khat
+    from galsph.analysis import snapshots
+    out = []
+    for a, path in snapshots(run / "output"):
+        with h5py.File(path) as f:
+            order = np.argsort(f["PartType1/ParticleIDs"][...])
+            d = f["PartType1/Coordinates"][...][order] - q
+        d -= L * np.round(d / L)
+        got = np.sum((d @ khat) * s) / np.sum(s * s)
+        x = a / a_i
+        out.append((x, got, Ap * x ** ap + (1 - Ap) * x ** am))
+    x, got, want = np.array(out).T
+    assert x[-1] == pytest.approx(12.5) and len(x) == 5
+    np.testing.assert_allclose(got, want, rtol=2e-3)
+    assert got[-1] / x[-1] < 0.98
 
 
 def test_layzer_irvine_of_a_dark_matter_box(tmp_path):
