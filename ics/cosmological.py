@@ -7,7 +7,11 @@ The linear density field of today, on the n^3 grid of the particles (box L, V = 
 
 with w_k complex Gaussian white noise (<|w_k|^2> = 1) that is a hash of (seed, the integer
 wavevector): a mode has the same value at every resolution and thread count, so the same seed at
-2n keeps the large-scale modes of n.  The k = 0 and Nyquist modes are zero.  Lagrangian
+2n keeps the large-scale modes of n.  The k = 0 and Nyquist modes are zero.  `fixed_amplitude`
+sets |w_k| = 1 and `invert_phases` w_k -> -w_k (Angulo & Pontzen 2016's "fixed" and "paired"
+fields, monofonIC's DoFixing and DoInversion): the mean of a pair's spectra has no term odd in
+δ1 (the δ1 δ2 cross term that a single box keeps), which leaves the growth of its largest
+modes to linear theory.  Lagrangian
 perturbation theory (Zel'dovich; Scoccimarro 1998, Crocce, Pueblas & Scoccimarro 2006) moves
 each particle from its Lagrangian point q:
 
@@ -66,6 +70,8 @@ SCHEMA = {
     "dark_matter": Key("bool", True, help="dark-matter particles (Omega0 - Omega_b)"),
     "lattice": Key("str", "cubic", choices=("cubic", "glass"),
                    help="Lagrangian points of the gas: the offset grid or a glass"),
+    "fixed_amplitude": Key("bool", False, help="|w_k| = 1: P(k) of every mode is the mean"),
+    "invert_phases": Key("bool", False, help="w_k -> -w_k: the pair of the same seed"),
     "T_initial": Key("float", 0.0, min=0.0,
                      help="K, gas temperature at the start (0: the CMB-coupled estimate)"),
     "mean_molecular_weight": Key("float", 1.22, min=0.0, exclusive_min=True, max=100.0,
@@ -105,13 +111,16 @@ def _k(n, L):
     return np.meshgrid(k, k, kz, indexing="ij", sparse=True)
 
 
-def linear_field(n, L, power, seed):
+def linear_field(n, L, power, seed, fixed=False, inverted=False):
     """δ_k (rfftn grid, the convention δ(x) = Σ δ_k e^{ikx}) of today's linear field; L in
-    kpc/h, power(k [h/Mpc]) in (Mpc/h)^3."""
+    kpc/h, power(k [h/Mpc]) in (Mpc/h)^3; fixed: |w_k| = 1, inverted: -w_k."""
     kx, ky, kz = _k(n, L)
     kmag = np.sqrt(kx * kx + ky * ky + kz * kz)
     P = power(kmag * 1e3) * 1e9                          # (kpc/h)^3
-    return mode_noise(n, seed) * np.sqrt(P / L ** 3)
+    w = mode_noise(n, seed)
+    if fixed:
+        w = np.where(w != 0, w / np.where(w != 0, np.abs(w), 1.0), 0.0)
+    return (-w if inverted else w) * np.sqrt(P / L ** 3)
 
 
 def _real(field_k, n):
@@ -222,8 +231,9 @@ def make_cosmological(params, ctx) -> Particles:
     f1, f2 = float(growth.f1(a)), float(growth.f2(a))
     aH = a * float(cosmo.H(np.log(a)))
     order = params["lpt_order"]
-    psi1, psi2 = displacement_fields(linear_field(n, L, power_spectrum(params, ctx),
-                                                  params["seed"]), n, L, order)
+    delta = linear_field(n, L, power_spectrum(params, ctx), params["seed"],
+                         params["fixed_amplitude"], params["invert_phases"])
+    psi1, psi2 = displacement_fields(delta, n, L, order)
     rho_crit = critical_density(float(ctx["H0"]), float(ctx["G"]) or G_CODE)
     spacing = L / n
     i = np.arange(n) * spacing                 # the FFT grid's nodes, in its (C) order

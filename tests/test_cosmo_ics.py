@@ -188,6 +188,34 @@ def test_displacements_and_velocities_follow_the_growing_mode(order):
     assert 1e-4 < rms2 / rms1 < 0.05          # second order: ~ D1 σ_δ smaller at z = 49
 
 
+def test_fixed_and_paired_fields():
+    """fixed_amplitude: |δ_k|^2 = P(k)/V for every mode (phases kept); invert_phases: the pair
+    of the same seed, ψ1 -> -ψ1 and ψ2 (even in δ) unchanged, so the pair's mean position is
+    q + D2 ψ2 and its mean velocity a H f2 D2 ψ2, particle by particle."""
+    n = 16
+    params = _params(resolution=n, fixed_amplitude=True)
+    P = cic.power_spectrum(params, _ctx())
+    kx, ky, kz = cic._k(n, L)
+    want = P(np.sqrt(kx * kx + ky * ky + kz * kz) * 1e3) * 1e9 / L ** 3
+    fixed = cic.linear_field(n, L, P, 1, fixed=True)
+    free = cic.linear_field(n, L, P, 1)
+    live = free != 0
+    np.testing.assert_allclose(np.abs(fixed[live]) ** 2, want[live], rtol=1e-12)
+    np.testing.assert_allclose(np.angle(fixed[live]), np.angle(free[live]), atol=1e-12)
+    a = _make(resolution=n, gas=False)
+    b = _make(resolution=n, gas=False, invert_phases=True)
+    g, D1, aH = _growth(49.0)
+    da, db = _wrap(a.pos - _lagrangian(n, 0.0)), _wrap(b.pos - _lagrangian(n, 0.0))
+    psi = cic.displacement_fields(free, n, L, 2)[1]
+    D2 = float(g.D2(0.02)) / float(g.D1(1.0)) ** 2
+    d2 = D2 * cic._on_grid(psi, n, L, 0.0).reshape(3, -1).T
+    scale = np.abs(da).max()
+    np.testing.assert_allclose(0.5 * (da + db), d2, atol=1e-9 * scale)
+    np.testing.assert_allclose(0.5 * (a.vel + b.vel), aH * float(g.f2(0.02)) * d2,
+                               atol=1e-9 * np.abs(a.vel).max())
+    assert np.abs(d2).max() > 1e-4 * scale
+
+
 def test_cic_modes_divide_out_the_window():
     """200,000 particles drawn from ρ ∝ 1 + ε cos(k x), k = 8 k_f, on a 32^3 mesh (the mesh's
     Nyquist/2, where the CIC window is sinc^2(π/4) = 0.81): δ_k = ε/2 at (±8, 0, 0) to the

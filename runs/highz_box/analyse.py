@@ -8,7 +8,9 @@ passes on to every run, e.g. --set ics.resolution=16).  For every variant and sn
     against its own A at z_i); the median log10(A/A_0) of that gas;
   - v_noise: the rms of |v_gas - v_DM| over the same gas, v_DM the dark matter's velocity
     smoothed by CIC on the particle mesh and read at the gas particle (km/s, peculiar), and
-    its ratio to the rms dark-matter velocity (linear theory: both move together);
+    its ratio to the rms dark-matter velocity (linear theory: both move together); the ICs'
+    own value (the table's bracket) is the smoothing's: the mesh drops the dark matter's
+    particle-scale velocities, so only its change measures noise;
   - P_gas/P_DM at k_Ny/2 and k_Ny (k_Ny = π N^(1/3)/L, CIC on a 2 N^(1/3) mesh): excess gas
     power near the particle Nyquist is particle-order noise.
 and writes highz_box.png (median log A/A_0 against δ, f(A > 1.1) against z, P_gas/P_DM at the
@@ -114,7 +116,7 @@ def main():
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(1, 3, figsize=(16, 4.8))
     table = ["| scheme | limiter | viscosity | z | f(A/A₀ > 1.1), δ < 1 | median log A/A₀ | "
-             "v_noise (km/s) | v_noise / v_rms,DM | P_gas/P_DM at k_Ny/2 | at k_Ny |",
+             "v_noise (km/s; at z_i) | v_noise / v_rms,DM | P_gas/P_DM at k_Ny/2 | at k_Ny |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     centres = 0.5 * (DELTA_BINS[1:] + DELTA_BINS[:-1])
     for scheme, limiter, visc in variants():
@@ -128,32 +130,39 @@ def main():
         print(f"{name} ({n_side}^3 gas)")
         print(f"   {'z':>6} {'f(A>1.1)':>9} {'med logA':>9} {'v_noise':>8} {'/v_rms':>7} "
               f"{'Pg/Pd k_Ny/2':>12} {'k_Ny':>6} {'f(δ<1)':>7}")
-        rows = [measures(p, snaps[0][1], n_side) for _, p in snaps[1:]]
+        rows = [measures(p, snaps[0][1], n_side) for _, p in snaps]
         for r in rows:
             print(f"   {r['z']:6.2f} {r['frac']:9.4f} {r['median']:9.5f} {r['noise']:8.4f} "
                   f"{r['noise_rel']:7.4f} {r['r_half']:12.4f} {r['r_ny']:6.3f} {r['calm']:7.3f}")
+        first, last = rows[0], rows[-1]
+        rows = rows[1:]
         if not rows:
             continue
-        last = rows[-1]
-        style = "-" if scheme == "pressure-entropy" else "--"
+        style = "-" if limiter else ":"
         mk = "o" if limiter else "x"
-        color = "C0" if visc == "cullen-dehnen" else "C3"
+        color = {("pressure-entropy", "cullen-dehnen"): "C0", ("pressure-entropy", "constant"):
+                 "C3", ("density-entropy", "cullen-dehnen"): "C2",
+                 ("density-entropy", "constant"): "C1"}[scheme, visc]
         ax[0].plot(centres, last["by_delta"], style, marker=mk, color=color, label=name)
         ax[1].semilogy([r["z"] for r in rows], [max(r["frac"], 1e-5) for r in rows], style,
                        marker=mk, color=color, label=name)
         ax[2].semilogx(last["k"], last["ratio"], style, color=color, label=name)
         table.append(f"| {scheme} | {'on' if limiter else 'off'} | {visc} | {last['z']:.1f} | "
-                     f"{last['frac']:.4f} | {last['median']:.4f} | {last['noise']:.3f} | "
-                     f"{last['noise_rel']:.4f} | {last['r_half']:.3f} | {last['r_ny']:.3f} |")
+                     f"{last['frac']:.4f} | {last['median']:.4f} | {last['noise']:.2f} "
+                     f"({first['noise']:.2f}) | {last['noise_rel']:.3f} | {last['r_half']:.3f} | "
+                     f"{last['r_ny']:.3f} |")
     ax[0].set(xscale="symlog", xlabel="δ = ρ/ρ̄ - 1", ylabel="median log10 A/A₀",
               title="entropy gained (last output)")
     ax[0].axvline(1.0, color="gray", lw=0.5)
-    ax[1].set(xlabel="z", ylabel="f(A/A₀ > 1.1) of the gas with δ < 1", title="spurious heating")
+    ax[1].set(xlabel="z", ylabel="f(A/A₀ > 1.1) of the gas with δ < 1",
+              title="spurious heating (0 drawn at 1e-5)")
     ax[1].invert_xaxis()
     ax[2].set(xlabel="k [h/Mpc]", ylabel="P_gas / P_DM", title="last output")
     ax[2].axhline(1.0, color="k", lw=0.5)
+    from matplotlib.ticker import NullFormatter
     for x in ax:
         x.legend(fontsize=6)
+        x.xaxis.set_minor_formatter(NullFormatter())
     fig.tight_layout()
     fig.savefig(HERE / "highz_box.png", dpi=110)
     (HERE / "highz_box.md").write_text("\n".join(table) + "\n")
