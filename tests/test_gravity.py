@@ -133,6 +133,37 @@ def test_periodic_clustered_forces_against_ewald_pair_sum():
     assert net < 1e-3 * np.sum(mass * np.linalg.norm(acc, axis=1))
 
 
+def test_treepm_of_a_cosmological_box_against_ewald():
+    """A 16^3 dark-matter box of 25 Mpc/h moved by the Zel'dovich displacement of z = 0 (its
+    sheets and filaments: a clustered cosmological field), the run's default TreePM (θ = 0.7,
+    mesh 16, softening 1/40 of the spacing): the accelerations of 64 particles against the
+    Ewald pair sum over all 4096 have an rms error of 0.5 % at most (measured 1.7e-3 for
+    these 64, 6.4e-4 over 300; p99 4.9e-3, bound 2 %)."""
+    from galsph.config import parse_section
+    from galsph.ewald import ewald_acc
+    from galsph.ics import cosmological as cic
+    from galsph.physics.cosmology import Comoving
+    from galsph.units import G_CODE
+    L = 25000.0
+    cosmo = Comoving.from_parameters(0.3, 0.7, 0.048, 0.68, 0.1, 1.0, 1.5)
+    ctx = dict(dim=3, box=np.full(3, L), periodic=True, gamma=5 / 3, n_ngb=48.0, seed=1,
+               a_begin=1.0, Omega0=0.3, OmegaLambda=0.7, OmegaBaryon=0.048, HubbleParam=0.68,
+               H0=0.1, G=G_CODE, cosmology=cosmo, rundir=None)
+    p = cic.make_cosmological(parse_section(dict(resolution=16, gas=False, lpt_order=1),
+                                            cic.SCHEMA, "config.toml", "ics"), ctx)
+    acc, _ = gravity.accelerations(p.pos, p.mass, L / 16 / 40, G=G_CODE, box_size=L)
+    targets = np.random.default_rng(0).choice(len(p.pos), 64, replace=False)
+    ref = np.zeros((len(targets), 3))
+    for i, t in enumerate(targets):
+        d = p.pos[t] - p.pos
+        other = np.any(d != 0, axis=1)
+        ref[i] = np.sum(p.mass[other, None] * ewald_acc(d[other], L, G_CODE), axis=0)
+    err = np.linalg.norm(acc[targets] - ref, axis=1)
+    rms = np.sqrt(np.mean(err ** 2) / np.mean(np.sum(ref ** 2, axis=1)))
+    assert rms < 5e-3, rms
+    assert np.percentile(err / np.linalg.norm(ref, axis=1), 99) < 0.02
+
+
 def _jeans_quarter_period(G, m=12, amp=1e-3):
     """Zero crossing of the x-velocity mode sin(2 pi x) of a uniform periodic gas (rho = P = 1,
     gamma = 5/3) started with v_x = amp sin(2 pi x): at pi / (2 omega), omega^2 = c^2 k^2 - 4 pi G rho."""

@@ -1,9 +1,10 @@
 """A dark-matter-only LCDM box: linear growth, 1LPT against 2LPT, the FoF mass function and the
 Layzer-Irvine equation.
 
-`--run` runs the box twice, from 2LPT (output/) and 1LPT (output_1lpt/) initial conditions of
-the same seed at z = 49 (`--set KEY=VALUE` passes on, e.g. --set ics.resolution=32).  Then for
-each run prints, at every snapshot:
+`--run` runs the box three times, from 2LPT (output/) and 1LPT (output_1lpt/) initial
+conditions of the same seed at z = 49, and from the 2LPT field with its phases inverted
+(output_inverted/, the pair of the first) (`--set KEY=VALUE` passes on, e.g. --set
+ics.resolution=32).  Then for each run prints, at every snapshot:
   - growth: max over the shells k < k_Ny/8 of |P(k, z) / (P(k, z_i) D1(z)^2 / D1(z_i)^2) - 1|
     (the realisation's own initial spectrum, so no cosmic variance; flagged above 2 % down to
     z = 2), and chi^2 per shell of P(k, z) against the input linear P(k) D1^2 below k_Ny/4
@@ -12,7 +13,9 @@ each run prints, at every snapshot:
 and, at z = 0, the FoF mass function against Warren et al. (2006), the FoF fit of colossus,
 bin by bin in Poisson sigmas (halos.hdf5 in the output directory is the catalogue); the
 Layzer-Irvine residual max |(K + W) - (K + W)_0 + ∫ (2K + W) dln a| / max |W| over the run
-(from energy.csv), which must be < 1 %; the 1LPT/2LPT power ratio at each z (transients).
+(from energy.csv), which must be < 1 %; the 1LPT/2LPT power ratio at each z (transients); and
+the growth error of the pair's mean spectrum, in which the δ1 δ2 cross term of one
+realisation cancels (Angulo & Pontzen 2016), flagged above 2 % down to z = 2.
 Writes cosmo_dm.png.
 """
 import subprocess
@@ -28,7 +31,8 @@ from galsph.physics import linear
 from galsph.physics.cosmology import Comoving
 
 HERE = Path(__file__).resolve().parent
-RUNS = {"2LPT": ("output", []), "1LPT": ("output_1lpt", ["--set", "ics.lpt_order=1"])}
+RUNS = {"2LPT": ("output", []), "1LPT": ("output_1lpt", ["--set", "ics.lpt_order=1"]),
+        "2LPT inverted": ("output_inverted", ["--set", "ics.invert_phases=true"])}
 MIN_N = 100
 
 
@@ -151,6 +155,23 @@ def main():
     ax[1, 1].set(xlabel="a", ylabel="Layzer-Irvine residual / max |W|",
                  title="d(K+W)/dt + H(2K+W) = 0")
     ax[1, 1].legend(fontsize=8)
+    if "2LPT" in spectra and "2LPT inverted" in spectra:
+        pair = {z: 0.5 * (spectra["2LPT"][z][1] + spectra["2LPT inverted"][z][1])
+                for z in spectra["2LPT"] if z in spectra["2LPT inverted"]}
+        z0 = max(pair)
+        k = spectra["2LPT"][z0][0]
+        low = k < k_ny / 8
+        print("pair mean (2LPT and inverted): max over k < k_Ny/8 of |P/(P_i D^2/D_i^2) - 1|, "
+              "and per shell")
+        a0 = 1 / (1 + z0)
+        for z in sorted(pair, reverse=True):
+            g2 = (float(growth.D1(1 / (1 + z))) / float(growth.D1(a0))) ** 2
+            r = pair[z][low] / (pair[z0][low] * g2) - 1
+            flag = ""
+            if z >= 2 - 1e-6 and np.max(np.abs(r)) > 0.02:
+                flag, ok = "  > 2 %", False
+            print(f"   z = {z:6.2f}: {np.max(np.abs(r)):.4f}   "
+                  + " ".join(f"{x:+.4f}" for x in r) + flag)
     if "1LPT" in spectra and "2LPT" in spectra:
         print("1LPT / 2LPT power at k_Ny/4, k_Ny/2 (transients):")
         for z, (k, P2) in spectra["2LPT"].items():
