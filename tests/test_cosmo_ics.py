@@ -401,6 +401,12 @@ def test_yt_reads_a_cosmological_snapshot(tmp_path):
         assert float(mean) == pytest.approx(OB * rho_crit * 50 ** 3, rel=1e-3)
         T = analysis.load(first).all_data()["gas", "temperature"].to("K").d
         np.testing.assert_allclose(T, T0 * mu / 1.22, rtol=2e-3)     # yt's m_p, galsph's m_H
+    xe, ye, H, (x, y, m) = analysis.phase_diagram(first)             # (mu = 0.59 here)
+    assert H.sum() == pytest.approx(1.0) and np.all(np.abs(x) < 0.2)   # δ of a few % at z = 49
+    np.testing.assert_allclose(10 ** y, T0 * 0.59 / 1.22, rtol=2e-3)
+    plots = analysis.projection(first, tmp_path / "proj")
+    assert set(plots) == {("gas", "density"), ("gas", "temperature")}
+    assert len(list(tmp_path.glob("proj*.png"))) == 2
 
 
 def _split_file(src, dst_stem, n_files):
@@ -551,11 +557,12 @@ def _plane_wave_ics(path, n, mode, amplitude, a_i, H0=0.1):
 
 def test_a_plane_wave_grows_as_the_lattice_linear_theory(tmp_path):
     """One longitudinal mode, k = (1, 1, 0) 2π/L, on a 16^3 lattice in Einstein-de Sitter from
-    z = 49 to 3 (TreePM, individual steps): the lattice's force on the displaced particles is
+    z = 49 to 9 (TreePM, individual steps): the lattice's force on the displaced particles is
     ε 4πGρ̄ψ, with ε measured here from the same gravity (0.98 for this mode: a lattice is not a
     fluid at kΔ = 0.56; Joyce et al. 2005), so the mode grows as δ'' + δ'/2 = (3/2) ε δ in ln a:
     A+ (a/a_i)^α+ + A- (a/a_i)^α-, α± = (-1 ± √(1 + 24ε))/4, with A± from the ICs' δ' = δ.
-    The measured amplitude follows it to 2e-3 (2.6 % below the fluid's a/a_i by z = 3)."""
+    The measured amplitude follows it to 1e-3 (measured 2e-4; it is 1.5 % below the fluid's
+    a/a_i by z = 9)."""
     from galsph import cli
     from galsph.gravity import accelerations
     from galsph.run import Run
@@ -563,7 +570,7 @@ def test_a_plane_wave_grows_as_the_lattice_linear_theory(tmp_path):
     text = RUN.replace("Omega0 = 0.3", "Omega0 = 1.0").replace("OmegaLambda = 0.7",
                                                                "OmegaLambda = 0.0")
     text = text.replace("OmegaBaryon = 0.048", "OmegaBaryon = 0.0").replace(
-        "z_end = 45.0", "z_end = 3.0").replace('problem = "cosmological"\nresolution = 8',
+        "z_end = 45.0", "z_end = 9.0").replace('problem = "cosmological"\nresolution = 8',
                                                'problem = "file"\npath = "ics.hdf5"')
     text = text.replace("softening = { gas = 250.0, dm = 250.0, stars = 250.0 }",
                         "softening = { gas = 40.0, dm = 40.0, stars = 40.0 }")
@@ -576,7 +583,7 @@ def test_a_plane_wave_grows_as_the_lattice_linear_theory(tmp_path):
     eps = np.sum(0.5 * (kick[0] - kick[1]) * psi) / np.sum(psi * psi) / four_pi_G_rho
     assert 0.97 < eps < 0.99
     Run(run, cli._overrides(["output.progress=false", "time.dt_max=0.025",
-                             "output.redshifts=[20.0, 10.0, 5.0]"])).execute()
+                             "output.redshifts=[30.0, 20.0, 15.0]"])).execute()
     root = np.sqrt(1 + 24 * eps)
     ap, am = (-1 + root) / 4, (-1 - root) / 4
     Ap = (1 - am) / (ap - am)
@@ -593,9 +600,9 @@ def test_a_plane_wave_grows_as_the_lattice_linear_theory(tmp_path):
         x = a / a_i
         out.append((x, got, Ap * x ** ap + (1 - Ap) * x ** am))
     x, got, want = np.array(out).T
-    assert x[-1] == pytest.approx(12.5) and len(x) == 5
-    np.testing.assert_allclose(got, want, rtol=2e-3)
-    assert got[-1] / x[-1] < 0.98
+    assert x[-1] == pytest.approx(5.0) and len(x) == 5
+    np.testing.assert_allclose(got, want, rtol=1e-3)
+    assert got[-1] / x[-1] < 0.99
 
 
 def test_layzer_irvine_of_a_dark_matter_box(tmp_path):
