@@ -14,7 +14,8 @@ every snapshot:
     T > 1.1 T_ad (shock-heated or numerically heated);
 and at z = 0: the FoF (b = 0.2) halos of >= MIN_N dark matter particles, their M_200c (about
 the shrinking-sphere centre) and baryon fraction f_b = M_gas/M_200c in units of Ω_b/Ω_m
-(non-radiative simulations give 0.8-1: Crain et al. 2007).  Writes cosmo_gas.png (T-rho
+(non-radiative simulations give 0.8-1: Crain et al. 2007), which must hold for the halos of
+>= RESOLVED dark matter particles inside R_200c.  Writes cosmo_gas.png (T-rho
 diagrams at z = 10 and 0 for both schemes, P_gas/P_DM against k, f_b against M_200c),
 cosmo_gas.md (the z = 0 table) and, with yt, the projections of gas density and temperature
 at z = 0 (projection_<run>_*.png).
@@ -33,6 +34,7 @@ HERE = Path(__file__).resolve().parent
 RUNS = {"P-SPH": ("output", "pressure-entropy"), "density SPH": ("output_density",
                                                                   "density-entropy")}
 MIN_N = 50
+RESOLVED = 500          # dark matter particles in R_200c: gas resolved by ~100 SPH particles
 
 
 def run_all(sets):
@@ -65,6 +67,26 @@ def adiabat(path, a_i, T_i, mu):
     with h5py.File(path, "r") as f:
         a = float(f["Header"].attrs["Time"])
     return x, y - np.log10(T_i * (a_i / a) ** 2) - 2.0 / 3.0 * x, m, a
+
+
+def entropy_gain(path, first):
+    """For the gas with δ < 1 (SPH density ρ, not P-SPH's ρ̄): the fraction whose own entropy
+    A grew by more than 10 % since z_i and the median log10 A/A_i.  P-SPH's u (so yt's T) is
+    A ρ̄^(γ-1)/(γ-1), with ρ̄ weighted by the neighbours' entropies: a cold particle beside hot
+    ones shows a high T while its A, and so its heat, is unchanged."""
+    def load(p):
+        with h5py.File(p, "r") as f:
+            g = f["PartType0"]
+            L = float(f["Header"].attrs["BoxSize"])
+            return (g["ParticleIDs"][...], g["Entropy"][...], g["Density"][...],
+                    g["Masses"][...].sum() / L ** 3)
+    ids, A, rho, mean = load(path)
+    ids0, A0, _, _ = load(first)
+    A_i = np.empty(ids0.max() + 1)
+    A_i[ids0] = A0
+    ratio = A / A_i[ids]
+    calm = rho / mean < 2.0
+    return float(np.mean(ratio[calm] > 1.1)), float(np.median(np.log10(ratio[calm])))
 
 
 def baryon_fractions(path, fb_cosmic):
@@ -106,7 +128,8 @@ def main():
         print(f"{label}: 2 x {n_side}^3 in {L / 1e3:g} Mpc/h, T_i = {T_i:.1f} K at "
               f"z = {1 / a_i - 1:.1f}")
         print(f"{'z':>6} {'Pg/Pd k<kNy/8':>14} {'kNy/4':>7} {'kNy/2':>7} "
-              f"{'med log T/T_ad':>15} {'f(T>1.1T_ad)':>13}")
+              f"{'med log T/T_ad':>15} {'f(T>1.1T_ad)':>13} {'f(A>1.1A_i)':>12} "
+              f"{'med log A/A_i':>14}")
         phase = {}
         for t, path in snaps:
             z = 1 / t - 1
@@ -117,8 +140,9 @@ def main():
             calm = x < np.log10(2.0)
             med = float(np.median(dy[calm]))
             hot = float(np.sum(m[calm & (dy > np.log10(1.1))]) / np.sum(m[calm]))
+            f_A, med_A = entropy_gain(path, snaps[0][1])
             print(f"{z:6.2f} {np.mean(r[low]):14.3f} {r[i4]:7.3f} {r[i2]:7.3f} {med:15.4f} "
-                  f"{hot:13.4f}")
+                  f"{hot:13.4f} {f_A:12.4f} {med_A:14.4f}")
             if abs(z - 10) < 0.05 or path == snaps[-1][1]:
                 phase[round(z, 1)] = path
             if any(abs(z - zz) < 0.05 for zz in (2.0, 0.0)):
@@ -145,10 +169,16 @@ def main():
                   f"{np.sum(fb * M) / np.sum(M):.3f}, range {fb.min():.3f}-{fb.max():.3f}")
             for Mi, fi in list(zip(M, fb))[:10]:
                 print(f"   M_200c = {Mi:.3e} Msun/h   f_b/(Ω_b/Ω_m) = {fi:.3f}")
+            m_dm = (c["Omega0"] - c["OmegaBaryon"]) * 27.7536627e10 * (L / 1e3 / n_side) ** 3
+            big = M * (1 - fb * fb_cosmic) / m_dm >= RESOLVED
+            fb_big = float(np.median(fb[big])) if big.any() else float("nan")
+            print(f"{label}: {int(big.sum())} halos of >= {RESOLVED} dark matter particles in "
+                  f"R_200c: median f_b/(Ω_b/Ω_m) {fb_big:.3f}")
             ax[0, 0].semilogx(M, fb, "o" if col == 0 else "s", mfc="none", label=label)
             table.append((label, zl, len(M), float(np.median(fb)),
-                          float(np.sum(fb * M) / np.sum(M)), float(fb.min()), float(fb.max())))
-            ok &= 0.8 <= np.median(fb) <= 1.05
+                          float(np.sum(fb * M) / np.sum(M)), float(fb.min()), float(fb.max()),
+                          int(big.sum()), fb_big))
+            ok &= 0.8 <= fb_big <= 1.05
         try:
             analysis.projection(snaps[-1][1], HERE / f"projection_{out}",
                                 mean_molecular_weight=mu)
@@ -166,10 +196,11 @@ def main():
         x.xaxis.set_minor_formatter(NullFormatter())
     fig.tight_layout()
     fig.savefig(HERE / "cosmo_gas.png", dpi=100)
-    lines = ["| run | z | halos | median f_b/(Ω_b/Ω_m) | mass-weighted | min | max |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| run | z | halos | median f_b/(Ω_b/Ω_m) | mass-weighted | min | max | "
+             f"halos >= {RESOLVED} DM | their median |",
+             "|---|---|---|---|---|---|---|---|---|"]
     lines += [f"| {r[0]} | {r[1]:.2f} | {r[2]} | {r[3]:.3f} | {r[4]:.3f} | {r[5]:.3f} | "
-              f"{r[6]:.3f} |" for r in table]
+              f"{r[6]:.3f} | {r[7]} | {r[8]:.3f} |" for r in table]
     (HERE / "cosmo_gas.md").write_text("\n".join(lines) + "\n")
     print("wrote", HERE / "cosmo_gas.png", HERE / "cosmo_gas.md")
     return 0 if ok else 1

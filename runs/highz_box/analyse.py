@@ -1,16 +1,17 @@
 """The seed's high-redshift box: spurious entropy and velocity noise of unshocked gas, for
 {P-SPH, density SPH} x {timestep limiter on, off} x {Cullen-Dehnen, constant alpha = 1}.
 
-`--run` runs the eight variants into output_<scheme>_<limiter>_<viscosity>/ (`--set KEY=VALUE`
-passes on to every run, e.g. --set ics.resolution=16).  For every variant and snapshot prints:
+`--run` runs the eight variants into output_<scheme>_<limiter>_<viscosity>/, and a ninth, P-SPH
+with the limiter and Cullen-Dehnen with the gas on the offset grid (output_..._cubic/)
+(`--set KEY=VALUE` passes on to every run, e.g. --set ics.resolution=64 for the 2 x 64^3
+box).  For every variant and snapshot prints:
   - f(A > 1.1): the fraction of the gas with δ < 1 (ρ < 2 ρ̄: no shell crossing yet, the flow
     is adiabatic) whose entropy A grew by more than 10 % since the start (each particle
     against its own A at z_i); the median log10(A/A_0) of that gas;
   - v_noise: the rms of |v_gas - v_DM| over the same gas, v_DM the dark matter's velocity
     smoothed by CIC on the particle mesh and read at the gas particle (km/s, peculiar), and
-    its ratio to the rms dark-matter velocity (linear theory: both move together); the ICs'
-    own value (the table's bracket) is the smoothing's: the mesh drops the dark matter's
-    particle-scale velocities, so only its change measures noise;
+    its ratio to the rms dark-matter velocity (linear theory: both move together; the ICs'
+    own value is in the table's bracket);
   - P_gas/P_DM at k_Ny/2 and k_Ny (k_Ny = π N^(1/3)/L, CIC on a 2 N^(1/3) mesh): excess gas
     power near the particle Nyquist is particle-order noise.
 and writes highz_box.png (median log A/A_0 against δ, f(A > 1.1) against z, P_gas/P_DM at the
@@ -34,23 +35,29 @@ VISCOSITY = ("cullen-dehnen", "constant")
 DELTA_BINS = np.array([-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 10.0, 100.0])
 
 
-def label(scheme, limiter, viscosity):
+def label(scheme, limiter, viscosity, lattice="glass"):
     return (f"{scheme.split('-')[0]}_{'limiter' if limiter else 'nolimiter'}_"
-            f"{'cd' if viscosity == 'cullen-dehnen' else 'alpha1'}")
+            f"{'cd' if viscosity == 'cullen-dehnen' else 'alpha1'}"
+            + ("" if lattice == "glass" else f"_{lattice}"))
 
 
 def variants():
-    return list(itertools.product(SCHEMES, LIMITER, VISCOSITY))
+    """The seed's eight on the config's glass, and P-SPH with the limiter and Cullen-Dehnen
+    with the gas on the offset grid instead (lattice = "cubic"), which separates what gravity
+    between the two species' lattices does to the gas from what the hydro does."""
+    return [(*v, "glass") for v in itertools.product(SCHEMES, LIMITER, VISCOSITY)] + [
+        ("pressure-entropy", True, "cullen-dehnen", "cubic")]
 
 
 def run_all(sets):
-    for scheme, limiter, visc in variants():
+    for scheme, limiter, visc, lattice in variants():
         extra = ["--set", "hydro.alpha=1.0"] if visc == "constant" else []
+        extra += ["--set", f'ics.lattice="{lattice}"']
         subprocess.run(["galsph", "run", str(HERE), "--overwrite", "--quiet",
                         "--set", f"hydro.scheme={scheme}",
                         "--set", f"time.limiter={str(limiter).lower()}",
                         "--set", f'hydro.viscosity="{visc}"', *extra,
-                        "--set", f"output.directory=output_{label(scheme, limiter, visc)}",
+                        "--set", f"output.directory=output_{label(scheme, limiter, visc, lattice)}",
                         *sets], check=True)
 
 
@@ -115,12 +122,12 @@ def main():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(1, 3, figsize=(16, 4.8))
-    table = ["| scheme | limiter | viscosity | z | f(A/A₀ > 1.1), δ < 1 | median log A/A₀ | "
+    table = ["| scheme | limiter | viscosity | gas | z | f(A/A₀ > 1.1), δ < 1 | median log A/A₀ | "
              "v_noise (km/s; at z_i) | v_noise / v_rms,DM | P_gas/P_DM at k_Ny/2 | at k_Ny |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     centres = 0.5 * (DELTA_BINS[1:] + DELTA_BINS[:-1])
-    for scheme, limiter, visc in variants():
-        name = label(scheme, limiter, visc)
+    for scheme, limiter, visc, lattice in variants():
+        name = label(scheme, limiter, visc, lattice)
         snaps = analysis.snapshots(HERE / f"output_{name}")
         if not snaps:
             print(f"{name}: no snapshots")
@@ -143,11 +150,14 @@ def main():
         color = {("pressure-entropy", "cullen-dehnen"): "C0", ("pressure-entropy", "constant"):
                  "C3", ("density-entropy", "cullen-dehnen"): "C2",
                  ("density-entropy", "constant"): "C1"}[scheme, visc]
+        if lattice != "glass":
+            color, style, mk = "k", "--", "s"
         ax[0].plot(centres, last["by_delta"], style, marker=mk, color=color, label=name)
         ax[1].semilogy([r["z"] for r in rows], [max(r["frac"], 1e-5) for r in rows], style,
                        marker=mk, color=color, label=name)
         ax[2].semilogx(last["k"], last["ratio"], style, color=color, label=name)
-        table.append(f"| {scheme} | {'on' if limiter else 'off'} | {visc} | {last['z']:.1f} | "
+        table.append(f"| {scheme} | {'on' if limiter else 'off'} | {visc} | {lattice} | "
+                     f"{last['z']:.1f} | "
                      f"{last['frac']:.4f} | {last['median']:.4f} | {last['noise']:.2f} "
                      f"({first['noise']:.2f}) | {last['noise_rel']:.3f} | {last['r_half']:.3f} | "
                      f"{last['r_ny']:.3f} |")
