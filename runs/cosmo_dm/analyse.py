@@ -1,9 +1,9 @@
 """A dark-matter-only LCDM box: linear growth, 1LPT against 2LPT, the FoF mass function and the
 Layzer-Irvine equation.
 
-`--run` runs the box three times, from 2LPT (output/) and 1LPT (output_1lpt/) initial
-conditions of the same seed at z = 49, and from the 2LPT field with its phases inverted
-(output_inverted/, the pair of the first) (`--set KEY=VALUE` passes on, e.g. --set
+`--run` runs the box four times, from 2LPT (output/) and 1LPT (output_1lpt/) initial
+conditions of the same seed at z = 49, and from each with its phases inverted (output_inverted/,
+output_1lpt_inverted/: the pairs) (`--set KEY=VALUE` passes on, e.g. --set
 ics.resolution=32).  Then for each run prints, at every snapshot:
   - growth: max over the shells k < k_Ny/8 of |P(k, z) / (P(k, z_i) D1(z)^2 / D1(z_i)^2) - 1|
     (the realisation's own initial spectrum, so no cosmic variance; flagged above 2 % down to
@@ -32,7 +32,9 @@ from galsph.physics.cosmology import Comoving
 
 HERE = Path(__file__).resolve().parent
 RUNS = {"2LPT": ("output", []), "1LPT": ("output_1lpt", ["--set", "ics.lpt_order=1"]),
-        "2LPT inverted": ("output_inverted", ["--set", "ics.invert_phases=true"])}
+        "2LPT inverted": ("output_inverted", ["--set", "ics.invert_phases=true"]),
+        "1LPT inverted": ("output_1lpt_inverted", ["--set", "ics.lpt_order=1",
+                                                   "--set", "ics.invert_phases=true"])}
 MIN_N = 100
 
 
@@ -127,7 +129,7 @@ def main():
         # the mass function at the last snapshot
         zl = 1 / snaps[-1][0] - 1
         h = analysis.halos(snaps[-1][1], min_particles=MIN_N)
-        if len(h["mass"]):
+        if len(h["mass"]) and zl < 0.01:                # the panel is z = 0
             m_p = h["mass"][0] / h["n"][0]
             bins = np.arange(np.log10(MIN_N * m_p), np.log10(h["mass"].max()) + 0.25, 0.25)
             cen, dn, err, counts = analysis.mass_function(h["mass"], L, bins)
@@ -155,13 +157,15 @@ def main():
     ax[1, 1].set(xlabel="a", ylabel="Layzer-Irvine residual / max |W|",
                  title="d(K+W)/dt + H(2K+W) = 0")
     ax[1, 1].legend(fontsize=8)
-    if "2LPT" in spectra and "2LPT inverted" in spectra:
-        pair = {z: 0.5 * (spectra["2LPT"][z][1] + spectra["2LPT inverted"][z][1])
-                for z in spectra["2LPT"] if z in spectra["2LPT inverted"]}
+    for lpt in ("2LPT", "1LPT"):
+        if lpt not in spectra or f"{lpt} inverted" not in spectra:
+            continue
+        inv = spectra[f"{lpt} inverted"]
+        pair = {z: 0.5 * (spectra[lpt][z][1] + inv[z][1]) for z in spectra[lpt] if z in inv}
         z0 = max(pair)
-        k = spectra["2LPT"][z0][0]
+        k = spectra[lpt][z0][0]
         low = k < k_ny / 8
-        print("pair mean (2LPT and inverted): max over k < k_Ny/8 of |P/(P_i D^2/D_i^2) - 1|, "
+        print(f"pair mean ({lpt} and inverted): max over k < k_Ny/8 of |P/(P_i D^2/D_i^2) - 1|, "
               "and per shell")
         a0 = 1 / (1 + z0)
         for z in sorted(pair, reverse=True):
