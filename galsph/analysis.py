@@ -263,6 +263,7 @@ def spherical_overdensity(snapshot, centres, masses, contrast=200.0):
     Ω_Λ a^3) / Ω_m, so only the box's mean density enters.  Returns a dict of arrays "centre",
     "R", "M", "M_gas" (NaN where no radius inside L/4 reaches Δ)."""
     from scipy.spatial import cKDTree
+    from .ewald import minimum_image
     from .io.snapshot import read_snapshot
     parts, hd = read_snapshot(snapshot)
     a, L = float(hd["Time"]), float(hd["BoxSize"])
@@ -284,13 +285,13 @@ def spherical_overdensity(snapshot, centres, masses, contrast=200.0):
             idx = dm_tree.query_ball_point(c, r)
             if len(idx) < 20:
                 break
-            d = _minimum_image(dm_pos[idx] - c, L)
+            d = minimum_image(dm_pos[idx] - c, L)
             c = np.mod(c + np.sum(dm_mass[idx, None] * d, axis=0) / dm_mass[idx].sum(), L)
             r *= 0.85
         out["centre"][i] = c
         r_max = L / 4
         idx = np.asarray(tree.query_ball_point(c, r_max))
-        d = np.sqrt(np.sum(_minimum_image(pos[idx] - c, L) ** 2, axis=1))
+        d = np.sqrt(np.sum(minimum_image(pos[idx] - c, L) ** 2, axis=1))
         order = np.argsort(d)
         d, m, g = d[order], mass[idx][order], gas[idx][order]
         inside = np.cumsum(m) / (4.0 / 3.0 * np.pi * np.maximum(d, 1e-30) ** 3)
@@ -302,10 +303,6 @@ def spherical_overdensity(snapshot, centres, masses, contrast=200.0):
         out["M"][i] = m[:k].sum() * to_msun_h
         out["M_gas"][i] = m[:k][g[:k]].sum() * to_msun_h
     return out
-
-
-def _minimum_image(d, L):
-    return d - L * np.rint(d / L)
 
 
 # -- yt plots --------------------------------------------------------------------------------------
@@ -340,11 +337,9 @@ def phase_diagram(snapshot, x_bins=np.linspace(-1.5, 3.5, 51), y_bins=None,
     (log ρ/ρ̄, log T, mass) it was binned from."""
     ad = load(snapshot, mean_molecular_weight).all_data()
     rho = ad["gas", "density"].to("g/cm**3").d
-    m = ad["gas", "mass"].to("Msun").d
+    m = ad["gas", "mass"].to("g").d
     T = ad["gas", "temperature"].to("K").d
-    ds = ad.ds
-    mean = m.sum() / float(ds.domain_width.prod().to("cm**3")) * float(
-        ds.quan(1.0, "Msun").to("g"))
+    mean = m.sum() / float(ad.ds.domain_width.prod().to("cm**3"))
     x, y = np.log10(rho / mean), np.log10(T)
     if y_bins is None:
         y_bins = np.linspace(np.floor(y.min()), np.ceil(y.max()), 51)

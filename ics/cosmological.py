@@ -119,7 +119,7 @@ def linear_field(n, L, power, seed, fixed=False, inverted=False):
     P = power(kmag * 1e3) * 1e9                          # (kpc/h)^3
     w = mode_noise(n, seed)
     if fixed:
-        w = np.where(w != 0, w / np.where(w != 0, np.abs(w), 1.0), 0.0)
+        w = np.divide(w, np.abs(w), out=np.zeros_like(w), where=w != 0)
     return (-w if inverted else w) * np.sqrt(P / L ** 3)
 
 

@@ -169,7 +169,7 @@ def main():
                   f"{np.sum(fb * M) / np.sum(M):.3f}, range {fb.min():.3f}-{fb.max():.3f}")
             for Mi, fi in list(zip(M, fb))[:10]:
                 print(f"   M_200c = {Mi:.3e} Msun/h   f_b/(Ω_b/Ω_m) = {fi:.3f}")
-            m_dm = (c["Omega0"] - c["OmegaBaryon"]) * 27.7536627e10 * (L / 1e3 / n_side) ** 3
+            m_dm = species(snaps[-1][1])[2][1][1][0] * 1e10         # Msun/h per DM particle
             big = M * (1 - fb * fb_cosmic) / m_dm >= RESOLVED
             fb_big = float(np.median(fb[big])) if big.any() else float("nan")
             print(f"{label}: {int(big.sum())} halos of >= {RESOLVED} dark matter particles in "
