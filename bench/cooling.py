@@ -128,7 +128,7 @@ def count_calls(C, cool, u, rho, dt, ne, z):
         return g
     uvb, n_ss0 = cool._background(z)
     v2 = units.UNIT_VELOCITY_CGS ** 2
-    u_min = cool.u_min * v2
+    u_min = cool.u_min * v2       # one particle at a time: the scalar floor of _solve
     nH = cool._n_H(rho)
     try:
         for k in names:

@@ -161,6 +161,10 @@ class StepContext:
         """Physical mass density rho_c / a^3."""
         return self._p.rho[rows] / self.a ** 3
 
+    def support(self, rows):
+        """Physical kernel support radius a H."""
+        return self._p.h[rows] * self.a
+
     def u(self, rows):
         """Physical specific internal energy A rho_bar^(gamma-1) / (gamma-1)."""
         g = self.gamma

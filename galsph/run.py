@@ -181,6 +181,8 @@ def make_modules(cfg, dim, box, s) -> dict:
              "u_min": s.u_min, "rundir": str(Path(cfg.file).parent),
              "cosmology": dict(cfg.section("cosmology")) if s.cosmology is not None else None}
     out = {}
+    setup["modules"] = out          # those built so far (registry order): star formation's
+    #                                 multiphase gas takes over from the cooling module
     for name, module in MODULES.items():
         try:
             m = module.from_config(cfg.section(name), setup)
@@ -473,6 +475,9 @@ class Run:
                           self.resolved())
         for msg in self.notes:
             self.say(msg)
+        for name, m in self.setup.modules.items():      # what a module derived at start
+            for line in (m.log_lines() if hasattr(m, "log_lines") else ()):
+                self.say(f"[{name}] {line}")
 
     def _reopen(self, name, size):
         """A csv file cut back to its length at the checkpoint (rows after it are redone)."""

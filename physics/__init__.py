@@ -11,7 +11,10 @@ from __future__ import annotations
 from . import cosmology
 from .cooling import Cooling
 from .potentials import ExternalPotential
+from .star_formation import StarFormation
 from .turbulence import Driving
 
-MODULES = {m.NAME: m for m in (Cooling, ExternalPotential, Driving)}
+# in the order of their rates: star formation after cooling (its effective EOS replaces the
+# cooling of multiphase gas; the Jeans floor lifts what cooling left)
+MODULES = {m.NAME: m for m in (Cooling, StarFormation, ExternalPotential, Driving)}
 SECTIONS = {cosmology.NAME: cosmology.SCHEMA} | {m.NAME: m.SCHEMA for m in MODULES.values()}

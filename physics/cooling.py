@@ -333,7 +333,8 @@ def _backward_euler(u0, nH, dt, ne0, tab, uvb, z, n_ss0, metallicity, gamma, u_m
     F(T) = u(T) - u0 + (X n_H/m_H) Λ_net(T) dt nearest the present T (bracketed from a first
     step of the size the change would have at fixed Λ, then by factors 1.1; Illinois regula
     falsi in ln T to |F| <= 1e-7 u: over a thousand steps the stopping errors add up); dt = 0
-    gives the T of u0.  Returns (u, T, n_e, n_H0, du/dt at the solution); u >= u_min."""
+    gives the T of u0.  Returns (u, T, n_e, n_H0, du/dt at the solution); u >= u_min
+    (below it: u_min exactly, du/dt = 0)."""
     cf = X_H * nH / M_H * dt
     s_min = math.log(10.0 ** LOG_T_MIN)
     s_max = math.log(10.0 ** LOG_T_MAX)
@@ -383,18 +384,19 @@ def _backward_euler(u0, nH, dt, ne0, tab, uvb, z, n_ss0, metallicity, gamma, u_m
                 side = 1
     T = math.exp(s)
     u = _u_of(T, ne, gamma)
-    if u < u_min:                         # the run's floor: the state of u_min
-        return _backward_euler(u_min, nH, 0.0, ne, tab, uvb, z, n_ss0, metallicity, gamma, 0.0)
+    if u < u_min:                         # held at the floor: u_min exactly, in its state, at rest
+        r = _backward_euler(u_min, nH, 0.0, ne, tab, uvb, z, n_ss0, metallicity, gamma, 0.0)
+        return u_min, r[1], r[2], r[3], 0.0
     return u, T, ne, nH0, -X_H * nH / M_H * lam
 
 
 @njit(cache=True, parallel=True)
 def cool(u0, nH, dt, ne, tab, uvb, z, n_ss0, metallicity, gamma, u_min, u_out, T_out, nH0_out,
          dudt_out):
-    """_solve for each particle (cgs): u0, nH, dt in; ne in/out (guess, then the solution's);
-    u, T, n_H0 and du/dt at the solution out."""
+    """_solve for each particle (cgs): u0, nH, dt, the floor u_min in; ne in/out (guess, then
+    the solution's); u, T, n_H0 and du/dt at the solution out."""
     for i in prange(u0.shape[0]):
-        r = _solve(u0[i], nH[i], dt[i], ne[i], tab, uvb, z, n_ss0, metallicity, gamma, u_min)
+        r = _solve(u0[i], nH[i], dt[i], ne[i], tab, uvb, z, n_ss0, metallicity, gamma, u_min[i])
         u_out[i], T_out[i], ne[i], nH0_out[i], dudt_out[i] = r
 
 
@@ -479,18 +481,21 @@ class Cooling(Module):
     def _t_unit(self):
         return units.UNIT_TIME_CGS / self.h          # s per code time unit
 
-    def solve(self, u, rho, dt, ne, z):
+    def solve(self, u, rho, dt, ne, z, u_floor=None):
         """The implicit solve for arrays of physical code u, rho, dt (dt = 0: the state of u):
-        (u_new, T, n_e, n_H0, du/dt at u_new) in code units; ne is the guess."""
+        (u_new, T, n_e, n_H0, du/dt at u_new) in code units; ne is the guess; u_floor: a floor
+        per particle on top of the run's."""
         uvb, n_ss0 = self._background(z)
         n = len(u)
         u_new, T, nH0, dudt = (np.empty(n) for _ in range(4))
         ne = np.array(ne, dtype=np.float64)
-        cool(np.asarray(u, dtype=np.float64) * units.UNIT_VELOCITY_CGS ** 2, self._n_H(rho),
-             np.asarray(dt, dtype=np.float64) * self._t_unit, ne, self.tab, uvb, z, n_ss0,
-             self.metallicity, self.gamma, self.u_min * units.UNIT_VELOCITY_CGS ** 2, u_new, T,
-             nH0, dudt)
         v2 = units.UNIT_VELOCITY_CGS ** 2
+        u_min = np.full(n, self.u_min)
+        if u_floor is not None:
+            u_min = np.maximum(u_min, u_floor)
+        cool(np.asarray(u, dtype=np.float64) * v2, self._n_H(rho),
+             np.asarray(dt, dtype=np.float64) * self._t_unit, ne, self.tab, uvb, z, n_ss0,
+             self.metallicity, self.gamma, u_min * v2, u_new, T, nH0, dudt)
         return u_new / v2, T, ne, nH0, dudt * self._t_unit / v2
 
     def temperature(self, u, rho, z=0.0, ne=None):
@@ -511,8 +516,16 @@ class Cooling(Module):
         return out, ne
 
     # -- galsph.coupling protocol --------------------------------------------------------------
+    # set by the star-formation module: (ctx, rows) -> True where its rates replace the cooling
+    # (SH03's effective EOS), and -> u per row below which the gas does not cool (Jeans floor)
+    handover = None
+    floor = None
+
     def _gas(self, ctx, rows):
-        return rows[ctx.ptype(rows) == 0]
+        g = rows[ctx.ptype(rows) == 0]
+        if self.handover is not None and len(g):
+            g = g[~self.handover(ctx, g)]
+        return g
 
     def rates(self, ctx, rows):
         """du/dt = (u_new - u_0)/Δt of the implicit solve over ctx.dt from u_0 = ctx.u_begin (the
@@ -528,10 +541,11 @@ class Cooling(Module):
             return
         u0 = ctx.u_begin(g)
         dt = ctx.dt[g]
-        u, T, ne_new, nH0, dudt = self.solve(u0, ctx.rho(g), dt, ne[g], self._z(ctx))
+        u_floor = None if self.floor is None else self.floor(ctx, g)
+        u, T, ne_new, nH0, dudt = self.solve(u0, ctx.rho(g), dt, ne[g], self._z(ctx), u_floor)
         ne[g] = ne_new
         ctx.own("NeutralHydrogenAbundance")[g] = nH0
-        ctx.own("t_cool")[g] = _cooling_time(u, dudt)
+        ctx.own("t_cool")[g] = _cooling_time(u, dudt)     # inf where held at a floor
         pos = dt > 0
         ctx.du_dt[g] += np.where(pos, (u - u0) / np.where(pos, dt, 1.0), dudt)
 
@@ -557,7 +571,7 @@ class Cooling(Module):
         if self.timestep_factor <= 0:
             return None
         dt = np.full(len(rows), np.inf)
-        g = ctx.ptype(rows) == 0
+        g = np.isin(rows, self._gas(ctx, rows))
         dt[g] = self.timestep_factor * ctx.field("t_cool", rows[g])
         return dt
 
