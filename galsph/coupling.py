@@ -138,6 +138,7 @@ class StepContext:
         self._begin = parts.A_full if begin is None else begin
         self.kicks, self.conversions, self.removals, self.spawns = [], [], [], []
         self.couplings, self.jumps = [], []
+        self.who = 0                # the module whose events are queued (energy.csv's columns)
 
     # -- the state of the rows (copies; physical units) ------------------------------------
     def ids(self, rows):
@@ -198,31 +199,31 @@ class StepContext:
     # -- events (applied by the core after every module's `events`) ---------------------------
     def kick(self, rows, dv):
         """Add the physical peculiar velocity dv[len(rows), 3] to the rows."""
-        self.kicks.append((np.asarray(rows), np.asarray(dv, dtype=np.float64)))
+        self.kicks.append((self.who, np.asarray(rows), np.asarray(dv, dtype=np.float64)))
 
     def convert(self, rows, ptype):
         """Change the rows' particle type (e.g. gas -> star)."""
-        self.conversions.append((np.asarray(rows), int(ptype)))
+        self.conversions.append((self.who, np.asarray(rows), int(ptype)))
 
     def remove(self, rows):
-        self.removals.append(np.asarray(rows))
+        self.removals.append((self.who, np.asarray(rows)))
 
     def set_u(self, rows, u):
         """Set the gas rows' physical specific energy now: a jump of A at the present rho_bar
         (GADGET-2's cooling; in P-SPH the neighbours' pressures feel it at once, psph.md §6.2,
         so rates are the default way in)."""
-        self.jumps.append((np.asarray(rows), np.asarray(u, dtype=np.float64)))
+        self.jumps.append((self.who, np.asarray(rows), np.asarray(u, dtype=np.float64)))
 
     def decouple(self, rows, on=True):
         """Take gas rows out of the hydro (on=True: no hydro force or heating, no one's
         neighbour; they keep their density pass and gravity) or put them back (on=False)."""
-        self.couplings.append((np.asarray(rows), bool(on)))
+        self.couplings.append((self.who, np.asarray(rows), bool(on)))
 
     def spawn(self, rows, mass, ptype, fields=None):
         """New particles at the rows' positions and velocities with masses mass[len(rows)] (taken
         from the parents) and type ptype; fields: {name: values} of module fields."""
-        self.spawns.append((np.asarray(rows), np.asarray(mass, dtype=np.float64), int(ptype),
-                            dict(fields or {})))
+        self.spawns.append((self.who, np.asarray(rows), np.asarray(mass, dtype=np.float64),
+                            int(ptype), dict(fields or {})))
 
     def own(self, name):
         """A field the module declared in its FIELDS, writable (the module owns it)."""

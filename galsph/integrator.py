@@ -237,7 +237,8 @@ class Integrator:
         self.step_count = 0
         self.tree = None
         self.updates = 0             # particle updates done (one = density + force of one particle)
-        self.e_closed = 0.0          # energy the modules added over completed steps (e_sources)
+        # energy each module added over completed steps (e_sources): its rates, jumps and kicks
+        self.e_closed = np.zeros(len(self.modules))
         self.active_since_build = 0
         self.last = {}               # statistics of the last step, for timesteps.csv
         # the long-range (PM) force of periodic TreePM on its own step [ti_pm, ti_pm + 2^-pm_bin]
@@ -554,27 +555,35 @@ class Integrator:
         if "du_open" not in p.extra:
             return
         t0 = self._t0(sel)
-        m = p.mass[sel]
+        m = p.mass[sel][:, None]
         if close:
             half = 0.5 * self.timeline.dt(p.time_bin[sel])
-            e = m * (p.extra["du_open"][sel] * self.physical_time(t0, t0 + half)
-                     + p.extra["du_src"][sel] * self.physical_time(t0 + half, t0 + 2.0 * half))
+            e = m * (p.extra["du_open"][sel] * self.physical_time(t0, t0 + half)[:, None]
+                     + p.extra["du_src"][sel] * self.physical_time(t0 + half, t0 + 2.0 * half)[
+                         :, None])
         else:
-            e = m * p.extra["du_open"][sel] * self.physical_time(t0, np.full(len(sel), self.t))
-        self.e_closed += float(np.sum(e))
+            e = m * p.extra["du_open"][sel] * self.physical_time(
+                t0, np.full(len(sel), self.t))[:, None]
+        self.e_closed += np.sum(e, axis=0)
         p.extra["du_open"][sel] = 0.0
 
     @property
     def e_sources(self):
-        """Energy the modules' rates and jumps added since the start (physical)."""
+        """Energy the modules' rates, jumps and kicks added since the start (physical)."""
+        return float(np.sum(self.e_modules))
+
+    @property
+    def e_modules(self):
+        """e_sources by module (array in the order of self.modules)."""
         p = self.parts
         if "du_open" not in p.extra:
-            return self.e_closed
-        on = np.flatnonzero(p.extra["du_open"])
+            return self.e_closed.copy()
+        on = np.flatnonzero(np.any(p.extra["du_open"] != 0.0, axis=1))
         if not len(on):
-            return self.e_closed
-        return self.e_closed + float(np.sum(p.mass[on] * p.extra["du_open"][on] * self.physical_time(
-            self._t0(on), np.full(len(on), self.t))))
+            return self.e_closed.copy()
+        dt = self.physical_time(self._t0(on), np.full(len(on), self.t))
+        return self.e_closed + np.sum(p.mass[on, None] * p.extra["du_open"][on] * dt[:, None],
+                                      axis=0)
 
     def _open_kick(self, sel):
         """Opening half kick of the particles sel (index array), after the module rates of the
@@ -704,18 +713,22 @@ class Integrator:
         ctx.u_begin (the middle of the step just ended, or `begin`)."""
         p = self.parts
         ctx = self._context(step_dt, begin)
-        for m in self.modules:
-            m.rates(ctx, ia)
-        g = ia[p.ptype[ia] == 0]
         if "du_src" not in p.extra:
-            for name in ("du_src", "du_open", "dt_src", "dAdt_src", "dA_du"):
+            for name in ("dt_src", "dAdt_src", "dA_du"):
                 p.add_field(name, (), np.float64)
+            for name in ("du_src", "du_open"):          # by module, for energy.csv
+                p.add_field(name, (len(self.modules),), np.float64)
+        du_src = p.extra["du_src"]
+        for k, m in enumerate(self.modules):
+            before = ctx.du_dt[ia]
+            m.rates(ctx, ia)
+            du_src[ia, k] = ctx.du_dt[ia] - before
+        g = ia[p.ptype[ia] == 0]
         if begin is None:       # dA/dt per physical du/dt of the force pass's state (linear);
             # a rate solved again after the closing kick keeps it: its A and the density pass's
             # sums (P-SPH's y, S) no longer belong together
             p.extra["dA_du"][g] = self.hydro.entropy_rate(p, g, np.full(len(g), self.a ** (
                 0.5 * (9.0 * self.gamma - 7.0))))
-        p.extra["du_src"][ia] = ctx.du_dt[ia]
         p.extra["dt_src"][ia] = step_dt[ia]
         p.extra["dAdt_src"][ia] = 0.0
         p.extra["dAdt_src"][g] = p.extra["dA_du"][g] * ctx.du_dt[g]
@@ -767,37 +780,91 @@ class Integrator:
         change of the store's size re-sorts it and rebuilds the tree."""
         p = self.parts
         ctx = self._context(step_dt)
-        for m in self.modules:
+        for k, m in enumerate(self.modules):
+            ctx.who = k
             m.events(ctx, ia)
-        for rows, u in ctx.jumps:               # A jumps at rho_bar, A_full keeps its kick
-            self.e_closed += float(np.sum(p.mass[rows] * (u - ctx.u(rows))))
+        changed = {}                            # module -> ids whose neighbours' sums change
+        for k, rows in ([(s[0], s[1]) for s in ctx.spawns] + [(c[0], c[1]) for c in
+                        ctx.conversions] + [(c[0], c[1]) for c in ctx.couplings]):
+            changed.setdefault(k, []).append(p.ids[rows])
+        children = [self._children(*s[1:]) for s in ctx.spawns]  # the parents' state before it all
+        for k, rows, mass, ptype, _ in ctx.spawns:
+            if ptype != 0:                      # the new star's mass of gas takes its u along
+                g = p.ptype[rows] == 0
+                self.e_closed[k] -= float(np.sum(mass[g] * ctx.u(rows[g])))
+            p.mass[rows] -= mass
+        for k, rows, u in ctx.jumps:            # A jumps at rho_bar, A_full keeps its kick
+            self.e_closed[k] += float(np.sum(p.mass[rows] * (u - ctx.u(rows))))
             A = self.hydro.entropy_floor(p, rows, u * self._u_factor())
             p.A_full[rows] += A - p.A[rows]
             p.A[rows] = A
-        for rows, dv in ctx.kicks:              # p = a v_pec, after the opening kick
+        for k, rows, dv in ctx.kicks:           # p = a v_pec, after the opening kick
+            v = p.vel[rows] / self.a
+            self.e_closed[k] += 0.5 * float(np.sum(p.mass[rows] * (np.sum((v + dv) ** 2, axis=1)
+                                                                  - np.sum(v * v, axis=1))))
             p.vel[rows] += self.a * dv
             p.vel_full[rows] += self.a * dv
-        for rows, ptype in ctx.conversions:
+        for k, rows, ptype in ctx.conversions:  # gas turned into stars takes its u along
+            g = rows[p.ptype[rows] == 0]
+            self.e_closed[k] -= float(np.sum(p.mass[g] * ctx.u(g))) if ptype != 0 else 0.0
             p.ptype[rows] = ptype
-        for rows, on in ctx.couplings:
+        for _, rows, on in ctx.couplings:
             p.decoupled[rows] = on
         p.decoupled &= p.ptype == 0             # only gas can be decoupled
-        if not (ctx.spawns or ctx.removals):
-            return
-        for rows, mass, ptype, fields in ctx.spawns:    # copies of the parents' whole state
-            child = Particles(**{k: getattr(p, k)[rows].copy() for k in FIELDS},
-                              extra={k: v[rows].copy() for k, v in p.extra.items()})
-            p.mass[rows] -= mass
-            child.mass[:] = mass
-            child.ptype[:] = ptype
-            child.ids[:] = p.new_ids(len(rows))
-            for k, v in fields.items():
-                child.extra[k][:] = v
+        if ctx.spawns or ctx.removals:
+            self._grow(ctx, children)
+        for k, ids in changed.items():
+            self._refresh_around(np.isin(p.ids, np.concatenate(ids)), k)
+
+    def _refresh_around(self, sources, k):
+        """The density sums of the gas within reach (r < max(H_i, H_j)) of the sources and of
+        the sources themselves, again (Hydro.refresh), after their mass, type or coupling
+        changed: P-SPH's neighbours feel a spawned star at once (galaxy_physics.md §E.1).  The
+        change of their thermal energy (u at fixed A follows rho_bar) goes to module k."""
+        p = self.parts
+        gas = self.gas
+        bins = np.where(sources, ts.LIMITER_DELTA + 1, 0).astype(p.time_bin.dtype)
+        near = np.zeros(p.n, np.bool_)      # flag_wakeups with these bins: every gas neighbour
+        ts.flag_wakeups(*treemod.walk_args(self.tree, sources), p.pos, p.h, bins,
+                        np.zeros(p.n, np.bool_), self.period, gas, near, sources)
+        near |= sources & gas
+        if np.any(near):
+            ctx = self._context()
+            rows = np.flatnonzero(near)
+            u0 = ctx.u(rows)
+            self.hydro.refresh(p, self.tree, near)
+            self.e_closed[k] += float(np.sum(p.mass[rows] * (ctx.u(rows) - u0)))
+
+    def _grow(self, ctx, children):
+        """Append the spawned particles, drop the removed, re-sort and rebuild the tree."""
+        p = self.parts
+        for child in children:
+            child.ids[:] = p.new_ids(child.n)
             p.append(child)
         if ctx.removals:
-            p.remove(np.concatenate(ctx.removals))
+            for k, rows in ctx.removals:        # what the removed take out of the run
+                g = rows[p.ptype[rows] == 0]
+                self.e_closed[k] -= float(np.sum(p.mass[g] * ctx.u(g)) + 0.5 * np.sum(
+                    p.mass[rows] * np.sum((p.vel[rows] / self.a) ** 2, axis=1)))
+            p.remove(np.concatenate([rows for _, rows in ctx.removals]))
         self._sort_and_build()
         self.active_since_build = 0
+
+    def _children(self, rows, mass, ptype, fields):
+        """New particles: copies of the parents' whole state (before this step's events), with
+        the spawn's mass, type and module fields (ids given when they are appended)."""
+        p = self.parts
+        child = Particles(**{k: getattr(p, k)[rows].copy() for k in FIELDS},
+                          extra={k: v[rows].copy() for k, v in p.extra.items()})
+        child.mass[:] = mass
+        child.ptype[:] = ptype
+        child.decoupled[:] = False
+        for k in ("du_src", "du_open", "dAdt_src"):     # the parent's rates stay with it
+            if k in child.extra:
+                child.extra[k][:] = 0.0
+        for k, v in fields.items():
+            child.extra[k][:] = v
+        return child
 
     def _gravity(self, active):
         """Self-gravity of the active particles: short range (tree) and long range (PM)."""
@@ -845,7 +912,7 @@ class Integrator:
         tl = self.timeline
         scalars = {"t": self.t, "ti": int(self.ti), "step_count": self.step_count,
                    "updates": self.updates, "active_since_build": self.active_since_build,
-                   "e_closed": self.e_closed,
+                   "e_closed": [float(e) for e in self.e_closed],
                    "next_id": int(p.next_id),
                    "segment": None if tl is None else [tl.t_begin, tl.t_end],
                    "pm": [bool(self.pm_open), int(self.pm_bin), int(self.ti_pm)]}
@@ -873,7 +940,14 @@ class Integrator:
         self.ti = int(scalars["ti"])
         self.step_count = scalars["step_count"]
         self.updates = scalars["updates"]
-        self.e_closed = scalars.get("e_closed", 0.0)
+        e = np.atleast_1d(np.asarray(scalars.get("e_closed", 0.0), dtype=np.float64))
+        self.e_closed = np.zeros(len(self.modules))
+        self.e_closed[:len(e)] = e[:len(self.modules)]
+        for name in ("du_src", "du_open"):      # an older checkpoint: one column for all
+            v = self.parts.extra.get(name)
+            if v is not None and v.ndim == 1:
+                self.parts.extra[name] = np.zeros((len(v), len(self.modules)))
+                self.parts.extra[name][:, 0] = v
         self.active_since_build = scalars["active_since_build"]
         seg = scalars["segment"]
         self.timeline = None if seg is None else ts.Timeline(*seg)

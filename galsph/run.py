@@ -468,7 +468,9 @@ class Run:
             self.log = open(self.outdir / "galsph.log", "w", buffering=1)
             clock, step = ("a", "dlna") if self.setup.cosmology is not None else ("time", "dt")
             self.energy = open(self.outdir / "energy.csv", "w", buffering=1)
-            self.energy.write(f"{clock},kinetic,thermal,potential,total,px,py,pz,sources\n")
+            by_module = "".join(f",sources_{name}" for name in self.setup.modules)
+            self.energy.write(f"{clock},kinetic,thermal,potential,total,px,py,pz,sources"
+                              f"{by_module}\n")
             self.timesteps = open(self.outdir / "timesteps.csv", "w", buffering=1)
             self.timesteps.write(f"step,{clock},{step},active,woken,wall,active_per_bin\n")
         cfgmod.write_used(self.setup.config, self.setup.ics, self.outdir / "used_parameters.toml",
@@ -578,7 +580,8 @@ class Run:
         ekin, eth, epot, mom = self.integ.energies()
         self.energy.write(f"{self._clock():.12e},{ekin:.12e},{eth:.12e},{epot:.12e},"
                           f"{ekin + eth + epot:.12e},{mom[0]:.12e},{mom[1]:.12e},{mom[2]:.12e},"
-                          f"{self.integ.e_sources:.12e}\n")
+                          f"{self.integ.e_sources:.12e}"
+                          + "".join(f",{e:.12e}" for e in self.integ.e_modules) + "\n")
 
     def timestep_row(self, dt, wall):
         """step, time, dt, active and woken-up particles, wall seconds, 'bin:count ...' of the active."""

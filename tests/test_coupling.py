@@ -200,13 +200,14 @@ class Launcher(Module):
             ctx.decouple(me, on=False)
 
 
-def _seen_density(p, i, H, kid, sig):
-    """Brute-force sum_j m_j W(r_ij, H) over the non-decoupled gas and i itself (periodic box 1)."""
+def _seen_density(p, i, H, kid, sig, exclude=None):
+    """Brute-force sum_j m_j W(r_ij, H) over the non-decoupled gas (but the rows `exclude`) and
+    i itself (periodic box 1)."""
     from galsph.kernels import kernel_values
     d = p.pos - p.pos[i]
     d -= np.round(d)
     r = np.sqrt(np.sum(d * d, axis=1))
-    keep = ~p.decoupled
+    keep = ~p.decoupled if exclude is None else ~p.decoupled & ~exclude
     keep[i] = True
     w, _, _ = kernel_values(r[keep], H, kid, 3, sig)
     return float(np.sum(p.mass[keep] * w))
@@ -298,3 +299,49 @@ def test_module_fields_come_back_from_a_snapshot(tmp_path, churn_registered):
         ids2 = np.concatenate([f[f"PartType{t}/ParticleIDs"][...] for t in (0, 4)])
         gen2 = np.concatenate([f[f"PartType{t}/Generation"][...] for t in (0, 4)])
     np.testing.assert_array_equal(gen2[np.argsort(ids2)], gen[np.argsort(ids)])
+
+
+class Former(Module):
+    """At the first events: spawns half-mass stars from three gas particles, converts one and
+    decouples one (test module)."""
+    NAME = "former"
+
+    def __init__(self, spawn, convert, decouple):
+        self.spawn, self.convert, self.decouple = spawn, convert, decouple
+        self.done = False
+
+    def events(self, ctx, rows):
+        if self.done:
+            return
+        ids = ctx.ids(rows)
+        parents = rows[np.isin(ids, self.spawn)]
+        ctx.spawn(parents, 0.5 * ctx.mass(parents), 4)
+        ctx.convert(rows[np.isin(ids, self.convert)], 4)
+        ctx.decouple(rows[np.isin(ids, self.decouple)])
+        self.done = True
+
+
+@pytest.mark.parametrize("scheme", ["pressure-entropy", "density-entropy"])
+def test_the_neighbours_sums_are_recomputed_after_a_spawn_a_conversion_and_a_decoupling(scheme):
+    """Right after the events of a uniform gas (equal A: rho_bar = rho) that spawned three
+    half-mass stars, converted one particle and decoupled another, every gas particle's rho
+    and rho_bar are the sums over the seen gas at its H with the new masses (1e-10): not the
+    stale sums of the step's density pass, which are off by ~1 % beside a spawn."""
+    from galsph.kernels import KERNELS, sigma
+    m = 6
+    pos = lattice([0, 0, 0], [1, 1, 1], [m, m, m], "bcc")
+    n = len(pos)
+    p = Particles.gas(pos, np.zeros((n, 3)), np.full(n, 1.0 / n), h=np.full(n, 0.4))
+    hp = HydroParams(scheme=scheme, dim=3, n_ngb=48.0)
+    it = Integrator(p, Hydro(hp, np.ones(3)), np.ones(3), courant=0.1, dt_max=0.01, dt_min=0.0,
+                    t_begin=0.0, modules=[Former([10, 100, 200], [50], [150])])
+    it.start(u=np.ones(n))
+    it.step(0.01)
+    p = it.parts
+    assert it.t == 0.01 and np.sum(p.ptype == 4) == 4 and np.sum(p.decoupled) == 1
+    kid, sig = KERNELS["cubic"], sigma(KERNELS["cubic"], 3)
+    gas = np.flatnonzero(p.ptype == 0)
+    want = np.array([_seen_density(p, i, p.h[i], kid, sig, exclude=p.ptype != 0)
+                     for i in gas])
+    np.testing.assert_allclose(p.rho[gas], want, rtol=1e-10)
+    np.testing.assert_allclose(p.rho_bar[gas], want, rtol=1e-10)

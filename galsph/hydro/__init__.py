@@ -196,6 +196,26 @@ class Hydro:
             parts.alpha[ia] = p.alpha
             balsara(div, parts.curl_v, c, h, p.alpha, active, s.alpha_eff)
 
+    def refresh(self, parts, tree, sel):
+        """The density sums of the gas sel again, at their present H (the sums of `density`:
+        rho = sum_j m_j W(r_ij, H_i), P-SPH's y and P_bar, rho_bar, c, F), after their
+        neighbours changed: a star spawned (less mass), gas converted or (de)coupled.  The
+        velocity gradients, the viscosity switch and H keep the values of their last pass."""
+        p = self.p
+        s = self.state(parts)
+        x = self.scheme.weights(parts.mass, parts.A, p.gamma)
+        solve_h_and_sums(*walk_args(tree, sel), parts.pos, parts.vel, parts.acc, parts.mass, x,
+                         parts.h, sel, self.period, p.dim, self.kid, self.sigma, self.kappa,
+                         p.n_ngb, np.inf, p.h_min, self.h_max, p.h_max_iterations,
+                         s.number, s.dn_dH, s.rho_sum, s.y, s.dy_dH, s.grad, s.h_status,
+                         p.viscosity == "cullen-dehnen", parts.neighbour_mask())
+        ia = np.flatnonzero(sel)
+        F = s.F[ia]
+        parts.rho[ia] = s.rho_sum[ia]
+        self.scheme.finish_density(s.y, s.dy_dH, s.number, s.dn_dH, s.rho_sum, parts.A, parts.h,
+                                   p.gamma, p.dim, sel, parts.P_bar, parts.rho_bar, parts.c, s.F)
+        s.F[ia] = np.where(F == 0.0, 0.0, s.F[ia])     # capped H: still no grad-h term
+
     def physical_div_v(self, parts, frame):
         """div_r v = div_x u + d H (comoving; the module docstring)."""
         return parts.div_v + self.p.dim * frame.H
