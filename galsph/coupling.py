@@ -184,6 +184,17 @@ class StepContext:
         from .units import u_from_temperature
         return self.u(rows) / u_from_temperature(1.0, mu, self.gamma)
 
+    def gravity(self, rows):
+        """Physical peculiar gravitational acceleration: self-gravity g_c/a^2 (tree + PM) and
+        the external accelerations of the last rates (a static potential's)."""
+        p = self._p
+        return (p.acc_grav[rows] + p.acc_pm[rows]) / self.a ** 2 + p.acc_ext[rows]
+
+    def potential(self, rows):
+        """Physical potential of the self-gravity, phi_c / a (0 without gravity; in a periodic
+        box measured from the mean)."""
+        return self._p.pot[rows] / self.a
+
     def decoupled(self, rows):
         """True where the row is decoupled from the hydro (DESIGN §3.1)."""
         return self._p.decoupled[rows].copy()

@@ -452,10 +452,15 @@ class Integrator:
     def _wake(self, active):
         """Cut the steps of inactive particles > LIMITER_DELTA bins above an active neighbour."""
         p = self.parts
-        wake = np.zeros(p.n, np.bool_)
         # only active particles with an inactive neighbour too far above them need the walk
         # (the force pass found each one's smallest inactive-neighbour bin)
         sources = active & self.seen & (p.time_bin - ts.LIMITER_DELTA > p.extra["min_inactive_bin"])
+        return self._wake_from(sources, active)
+
+    def _wake_from(self, sources, active):
+        """Cut the steps of the particles (not active) > LIMITER_DELTA bins above a source."""
+        p = self.parts
+        wake = np.zeros(p.n, np.bool_)
         if not np.any(sources):
             return wake
         ts.flag_wakeups(*treemod.walk_args(self.tree, sources), p.pos, p.h, p.time_bin,
@@ -815,6 +820,15 @@ class Integrator:
             self._grow(ctx, children)
         for k, ids in changed.items():
             self._refresh_around(np.isin(p.ids, np.concatenate(ids)), k)
+        back = [p.ids[rows] for _, rows, on in ctx.couplings if not on]
+        if back and self.individual and self.limiter and self.ti < ts.TICKS:
+            # the recoupled enter their neighbours' sums now: wake those on much longer steps
+            # (and give them the opening kick of their new step, as step() does; not those
+            # whose step begins now: they had theirs)
+            woken = self._wake_from(np.isin(p.ids, np.concatenate(back)) & self.seen,
+                                    p.ti_begin == self.ti)
+            if np.any(woken):
+                self._open_kick(np.flatnonzero(woken))
 
     def _refresh_around(self, sources, k):
         """The density sums of the gas within reach (r < max(H_i, H_j)) of the sources and of

@@ -13,8 +13,10 @@ from .cooling import Cooling
 from .potentials import ExternalPotential
 from .star_formation import StarFormation
 from .turbulence import Driving
+from .winds import Winds
 
-# in the order of their rates: star formation after cooling (its effective EOS replaces the
-# cooling of multiphase gas; the Jeans floor lifts what cooling left)
-MODULES = {m.NAME: m for m in (Cooling, StarFormation, ExternalPotential, Driving)}
+# in the order of their rates and events: star formation after cooling (its effective EOS
+# replaces the cooling of multiphase gas; the Jeans floor lifts what cooling left), winds after
+# star formation (launched from the gas it did not convert) and the potential (their sigma)
+MODULES = {m.NAME: m for m in (Cooling, StarFormation, ExternalPotential, Winds, Driving)}
 SECTIONS = {cosmology.NAME: cosmology.SCHEMA} | {m.NAME: m.SCHEMA for m in MODULES.values()}

@@ -530,6 +530,7 @@ class Cooling(Module):
     def rates(self, ctx, rows):
         """du/dt = (u_new - u_0)/Δt of the implicit solve over ctx.dt from u_0 = ctx.u_begin (the
         instantaneous rate when Δt = 0); with coupling = "instant" only the cooling time."""
+        ctx.own("t_cool")[rows[ctx.ptype(rows) == 0]] = np.inf    # handed over: no limit here
         g = self._gas(ctx, rows)
         if not len(g):
             return

@@ -296,10 +296,12 @@ class StarFormation(Module):
         g = rows[(ctx.ptype(rows) == 0) & ~ctx.decoupled(rows)]
         sfr = ctx.field("sfr", g)
         g, sfr = g[sfr > 0], sfr[sfr > 0]
+        self.drawn = (g[:0], np.zeros(0))
+        self.converted_mask = np.zeros(0, np.bool_)
         if not len(g) or self.m_star <= 0:
             return
         m = ctx.mass(g)
-        f = 1.0 - np.exp(-sfr * ctx.dt[g] / m)           # the mass fraction turned into stars
+        f = -np.expm1(-sfr * ctx.dt[g] / m)              # the mass fraction turned into stars
         Z = ctx.own("Metallicity")
         Z[g] += self.metal_yield * f
         p = m / self.m_star * f
@@ -307,6 +309,7 @@ class StarFormation(Module):
         born = ctx.a if self.comoving else ctx.time
         whole = hit & (m < 1.1 * self.m_star)
         part = hit & ~whole
+        self.drawn, self.converted_mask = (g, f), whole     # for the winds: who may launch
         conv = g[whole]
         ctx.own("StellarFormationTime")[conv] = born
         ctx.own("sfr")[conv] = 0.0
@@ -323,6 +326,8 @@ class StarFormation(Module):
         self.formed += float(np.sum(m[whole])) + self.m_star * len(parents)
 
     formed = 0.0
+    drawn = (np.zeros(0, np.int64), np.zeros(0))    # the last events' star-forming rows and f
+    converted_mask = np.zeros(0, np.bool_)          # ... and which of them became stars
 
     def state(self):
         return {"m_star": np.array([self.m_star]), "formed": np.array([self.formed])}

@@ -35,6 +35,13 @@ PROBLEMS = {   # small versions of the run directories, individual timesteps (th
     "sedov_cooling": ("sedov", ["ics.resolution=14", "simulation.t_end=0.01",
                                 "output.times=[0.004]", "cooling.on=true", 'cooling.uvb="fg09"',
                                 "cooling.redshift=2.0", "cooling.timestep_factor=0.1"]),
+    # SH03 star formation and winds in a uniform box at 10 n_th: stars spawned and winds
+    # launched and recoupled before and after the restart (keyed random numbers, module state)
+    "sf_winds": ("cooling_box", ["ics.rho=0.0041787", "ics.c=15.288", "ics.resolution=6",
+                                 'cooling.uvb="none"', 'star_formation.model="sh03"',
+                                 'winds.model="sh03"', "winds.free_travel_length=0.5",
+                                 "simulation.t_end=0.006", "output.interval=0.003",
+                                 "time.dt_max=0.001"]),
     # comoving: gas and dark matter, TreePM, the timeline in ln a
     # (dt_max large: the gravity criterion spreads the bins)
     "zeldovich": ("zeldovich_pancake", ["ics.resolution=8", "cosmology.z_end=30.0",
@@ -111,6 +118,9 @@ def test_restart_is_bit_exact(tmp_path, problem, threads):
         if problem == "cosmo_gas":                      # stopped inside a PM step
             is_open, _, ti_pm = meta["integrator"]["pm"]
             assert is_open and ti_pm < meta["integrator"]["ti"]
+        if problem == "sf_winds":                       # stars and winds on both sides
+            n_mid = int(np.sum(mid["particles/ptype"] == 4))
+            assert n_mid > 0 and mid["module/winds/launched"][0] > 0
         if problem == "turbulence_gravity":             # 432 particles: at least 16 cells
             assert meta["pm_mesh"] == 16
         out = Run(split, _overrides(sets), restart=True).execute()
@@ -118,6 +128,9 @@ def test_restart_is_bit_exact(tmp_path, problem, threads):
     finally:
         numba.set_num_threads(before)
     _assert_same_run(full, split)
+    if problem == "sf_winds":
+        end, _ = _final_state(split)
+        assert np.sum(end["particles/ptype"] == 4) > n_mid
 
 
 def test_checkpoints_do_not_change_the_run_and_keep_the_newest(tmp_path):

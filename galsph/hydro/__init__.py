@@ -215,6 +215,7 @@ class Hydro:
         self.scheme.finish_density(s.y, s.dy_dH, s.number, s.dn_dH, s.rho_sum, parts.A, parts.h,
                                    p.gamma, p.dim, sel, parts.P_bar, parts.rho_bar, parts.c, s.F)
         s.F[ia] = np.where(F == 0.0, 0.0, s.F[ia])     # capped H: still no grad-h term
+        s.x_density[ia] = x[ia]           # their weights now (thermal_energy: y of these weights)
 
     def physical_div_v(self, parts, frame):
         """div_r v = div_x u + d H (comoving; the module docstring)."""

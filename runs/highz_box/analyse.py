@@ -1,10 +1,11 @@
 """The seed's high-redshift box: spurious entropy and velocity noise of unshocked gas, for
 {P-SPH, density SPH} x {timestep limiter on, off} x {Cullen-Dehnen, constant alpha = 1}.
 
-`--run` runs the eight variants into output_<scheme>_<limiter>_<viscosity>/, and a ninth, P-SPH
-with the limiter and Cullen-Dehnen with the gas on the offset grid (output_..._cubic/)
-(`--set KEY=VALUE` passes on to every run, e.g. --set ics.resolution=64 for the 2 x 64^3
-box).  For every variant and snapshot prints:
+`--run` runs the eight variants into output_<scheme>_<limiter>_<viscosity>/, a ninth, P-SPH
+with the limiter and Cullen-Dehnen with the gas on the offset grid (output_..._cubic/), and
+that scheme on the glass at 2 x 64^3 (output_..._64/, softening 7 kpc/h: 1/40 of its spacing;
+41 minutes on 2 cores, the eight at 2 x 32^3 take 3-5 minutes each) (`--set KEY=VALUE` passes
+on to every run).  For every variant and snapshot prints:
   - f(A > 1.1): the fraction of the gas with δ < 1 (ρ < 2 ρ̄: no shell crossing yet, the flow
     is adiabatic) whose entropy A grew by more than 10 % since the start (each particle
     against its own A at z_i); the median log10(A/A_0) of that gas;
@@ -35,29 +36,34 @@ VISCOSITY = ("cullen-dehnen", "constant")
 DELTA_BINS = np.array([-1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 10.0, 100.0])
 
 
-def label(scheme, limiter, viscosity, lattice="glass"):
+def label(scheme, limiter, viscosity, lattice="glass", n=32):
     return (f"{scheme.split('-')[0]}_{'limiter' if limiter else 'nolimiter'}_"
             f"{'cd' if viscosity == 'cullen-dehnen' else 'alpha1'}"
-            + ("" if lattice == "glass" else f"_{lattice}"))
+            + ("" if lattice == "glass" else f"_{lattice}") + ("" if n == 32 else f"_{n}"))
 
 
 def variants():
-    """The seed's eight on the config's glass, and P-SPH with the limiter and Cullen-Dehnen
-    with the gas on the offset grid instead (lattice = "cubic"), which separates what gravity
-    between the two species' lattices does to the gas from what the hydro does."""
-    return [(*v, "glass") for v in itertools.product(SCHEMES, LIMITER, VISCOSITY)] + [
-        ("pressure-entropy", True, "cullen-dehnen", "cubic")]
+    """The seed's eight on the config's glass; P-SPH with the limiter and Cullen-Dehnen with
+    the gas on the offset grid instead (lattice = "cubic"), which separates what gravity between
+    the two species' lattices does to the gas from what the hydro does; and that scheme at
+    2 x 64^3."""
+    return [(*v, "glass", 32) for v in itertools.product(SCHEMES, LIMITER, VISCOSITY)] + [
+        ("pressure-entropy", True, "cullen-dehnen", "cubic", 32),
+        ("pressure-entropy", True, "cullen-dehnen", "glass", 64)]
 
 
 def run_all(sets):
-    for scheme, limiter, visc, lattice in variants():
+    for scheme, limiter, visc, lattice, n in variants():
         extra = ["--set", "hydro.alpha=1.0"] if visc == "constant" else []
         extra += ["--set", f'ics.lattice="{lattice}"']
+        if n != 32:       # the same Plummer-equivalent softening, 1/40 of the spacing
+            extra += ["--set", f"ics.resolution={n}", "--set", "gravity.softening={ gas = "
+                      f"{14.0 * 32 / n}, dm = {14.0 * 32 / n}, stars = {14.0 * 32 / n} }}"]
         subprocess.run(["galsph", "run", str(HERE), "--overwrite", "--quiet",
                         "--set", f"hydro.scheme={scheme}",
                         "--set", f"time.limiter={str(limiter).lower()}",
                         "--set", f'hydro.viscosity="{visc}"', *extra,
-                        "--set", f"output.directory=output_{label(scheme, limiter, visc, lattice)}",
+                        "--set", f"output.directory=output_{label(scheme, limiter, visc, lattice, n)}",
                         *sets], check=True)
 
 
@@ -126,8 +132,8 @@ def main():
              "v_noise (km/s; at z_i) | v_noise / v_rms,DM | P_gas/P_DM at k_Ny/2 | at k_Ny |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     centres = 0.5 * (DELTA_BINS[1:] + DELTA_BINS[:-1])
-    for scheme, limiter, visc, lattice in variants():
-        name = label(scheme, limiter, visc, lattice)
+    for scheme, limiter, visc, lattice, n in variants():
+        name = label(scheme, limiter, visc, lattice, n)
         snaps = analysis.snapshots(HERE / f"output_{name}")
         if not snaps:
             print(f"{name}: no snapshots")
@@ -152,11 +158,14 @@ def main():
                  ("density-entropy", "constant"): "C1"}[scheme, visc]
         if lattice != "glass":
             color, style, mk = "k", "--", "s"
+        if n != 32:
+            color, style, mk = "m", "-", "d"
         ax[0].plot(centres, last["by_delta"], style, marker=mk, color=color, label=name)
         ax[1].semilogy([r["z"] for r in rows], [max(r["frac"], 1e-5) for r in rows], style,
                        marker=mk, color=color, label=name)
         ax[2].semilogx(last["k"], last["ratio"], style, color=color, label=name)
-        table.append(f"| {scheme} | {'on' if limiter else 'off'} | {visc} | {lattice} | "
+        table.append(f"| {scheme} | {'on' if limiter else 'off'} | {visc} | {lattice}"
+                     f"{'' if n == 32 else f', 2×{n}³'} | "
                      f"{last['z']:.1f} | "
                      f"{last['frac']:.4f} | {last['median']:.4f} | {last['noise']:.2f} "
                      f"({first['noise']:.2f}) | {last['noise_rel']:.3f} | {last['r_half']:.3f} | "
