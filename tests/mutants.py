@@ -45,6 +45,7 @@ C = "tests/test_comoving.py"
 K = "tests/test_coupling.py"
 CO = "tests/test_cooling.py"
 CI, LI = "tests/test_cosmo_ics.py", "tests/test_linear.py"
+SF, W = "tests/test_star_formation.py", "tests/test_winds.py"
 
 MUTANTS = {
     "grad-h factor F = 0": Mutant(
@@ -182,6 +183,58 @@ MUTANTS = {
     "module rates: opening half solved over the whole step": Mutant(
         "galsph/integrator.py", "t0 + 0.5 * self.timeline.dt(p.time_bin[sel])",
         "t0 + self.timeline.dt(p.time_bin[sel])", (CO, K)),
+    "SH03: x = 1 + 1/(2y) + sqrt(...)": Mutant(
+        "physics/star_formation.py", "1.0 + 1.0 / (2.0 * y) - np.sqrt(", "1.0 + 1.0 / (2.0 * y) + np.sqrt(",
+        (SF,)),
+    "SH03: A_evp exponent -0.4": Mutant(
+        "physics/star_formation.py", "A_evp = A0 * q ** -0.8", "A_evp = A0 * q ** -0.4", (SF,)),
+    "SH03: t_* without the sqrt": Mutant(
+        "physics/star_formation.py", "t_star = t0 / np.sqrt(q)", "t_star = t0 / q", (SF,)),
+    "SH03: SFR without (1 - beta)": Mutant(
+        "physics/star_formation.py", "sfr[sf] = (1.0 - self.beta) * x *", "sfr[sf] = x *", (SF,)),
+    "SH03: threshold with x_th/(1 - x_th)": Mutant(
+        "physics/star_formation.py", "x_th / (1.0 - x_th) ** 2 *", "x_th / (1.0 - x_th) *", (SF,)),
+    "SH03: t_0* in Gyr/h off by h": Mutant(
+        "physics/star_formation.py", "return units.UNIT_TIME_CGS / self.h     # s per code time unit",
+        "return units.UNIT_TIME_CGS * self.h     # s per code time unit", (SF,)),
+    "star formation: p = f (not m/m_* f)": Mutant(
+        "physics/star_formation.py", "p = m / self.m_star * f", "p = f", (SF,)),
+    "star formation: t_ff with 16 G": Mutant(
+        "physics/star_formation.py", "np.sqrt(3.0 * np.pi / (32.0 * self.G * rho[sf]))",
+        "np.sqrt(3.0 * np.pi / (16.0 * self.G * rho[sf]))", (SF,)),
+    "star formation: Jeans floor with H, not H^2": Mutant(
+        "physics/star_formation.py", "self.G * ctx.support(rows) ** 2 * ctx.rho(rows)",
+        "self.G * ctx.support(rows) * ctx.rho(rows)", (SF,)),
+    "star formation: the parent's rate not rescaled": Mutant(
+        "physics/star_formation.py", "ctx.own(name)[parents] *= left", "ctx.own(name)[parents] *= 1.0",
+        (SF,)),
+    "events: a star keeps its u in the energy": Mutant(
+        "galsph/integrator.py", "                self.e_closed[k] -= float(np.sum(mass[g] * ctx.u(rows[g])))
+",
+        "                pass
+", (SF,)),
+    "events: neighbours' sums not recomputed": Mutant(
+        "galsph/integrator.py", "            self.hydro.refresh(p, self.tree, near)",
+        "            pass", (K,)),
+    "events: a kick's energy not counted": Mutant(
+        "galsph/integrator.py", "            self.e_closed[k] += 0.5 * float(", "            self.e_closed[k] += 0.0 * float(",
+        (W,)),
+    "winds: v_w without 1/eta": Mutant(
+        "physics/winds.py", "/ ((1.0 - beta) * eta))", "/ (1.0 - beta))", (W,)),
+    "winds: p_w = 1 - (1 - f)^(1/eta)": Mutant(
+        "physics/winds.py", "return -np.expm1(eta * np.log1p(", "return -np.expm1(1.0 / eta * np.log1p(",
+        (W,)),
+    "winds: polar along v, not g x v": Mutant(
+        "physics/winds.py", "c = np.cross(g, v)", "c = v.copy()", (W,)),
+    "winds: recouple when denser than the limit": Mutant(
+        "physics/winds.py", "(ctx.rho(off) < self.rho_back)", "(ctx.rho(off) > self.rho_back)",
+        (W,)),
+    "winds: free travel in kpc, not kpc/h": Mutant(
+        "physics/winds.py", "self.length = free_travel_length * self.h",
+        "self.length = free_travel_length / self.h", (W,)),
+    "winds: launched not decoupled": Mutant(
+        "physics/winds.py", "        ctx.decouple(g)
+", "", (W,)),
     "ICs: psi1 = -i k delta / k^2": Mutant(
         "ics/cosmological.py", "psi1 = [1j * k * delta_k / k2 for k in ks]",
         "psi1 = [-1j * k * delta_k / k2 for k in ks]", (CI,)),

@@ -45,6 +45,20 @@ def test_sh03_threshold_is_where_the_effective_eos_meets_1e4_K():
     assert _sh03(sfr_timescale=4.2).rho_th == pytest.approx(0.5 * sf.rho_th, rel=1e-6)
 
 
+def test_the_sh03_units_carry_h_in_comoving_runs():
+    """With code units in h (1e10 Msun/h, kpc/h, (kpc/h)/(km/s)), the threshold in n_H, t_0* in
+    Gyr and the SFR of gas at 10 n_th in Msun/yr per Msun are those of h = 1."""
+    a = _sh03()
+    b = StarFormation("sh03", n_th=0.0, cooling=C.Cooling(None, hubble=0.7), hubble=0.7)
+    assert float(b.n_H(b.rho_th)) == pytest.approx(float(a.n_H(a.rho_th)), rel=1e-6)
+    assert b.t0 * b._t_unit == pytest.approx(a.t0 * a._t_unit, rel=1e-12)
+    sa = a.equilibrium(np.array([10 * a.rho_th]))
+    sb = b.equilibrium(np.array([10 * b.rho_th]))
+    for k in (3, 4):                                   # x and u_eff: no h
+        assert sb[k][0] == pytest.approx(sa[k][0], rel=1e-6)
+    assert sb[0][0] * b._t_unit == pytest.approx(sa[0][0] * a._t_unit, rel=1e-6)   # t_* in s
+
+
 @pytest.mark.parametrize("q", [1.0, 10.0, 300.0])
 def test_sh03_equilibrium_against_the_closed_forms(q):
     """At rho = q rho_th: u_h = u_SN/(1 + A_0 q^-0.8) + u_c; the cold clouds fed by the hot

@@ -115,3 +115,16 @@ def test_winds_recouple_below_the_density_limit(tmp_path):
     until = arrays["extra/wind_until"]
     assert np.sum(until > 0) > 20
     np.testing.assert_allclose(until[off], t + 1.0 / 483.4, rtol=2e-4)
+
+
+def test_the_winds_units_carry_h_in_comoving_runs():
+    """Code lengths are kpc/h and times (kpc/h)/(km/s) when comoving: the free-travel length
+    and time in physical kpc and Myr are the same for h = 1 and h = 0.7."""
+    from galsph import units
+    from galsph.physics.winds import Winds
+    sf = _sh03()
+    for h in (1.0, 0.7):
+        w = Winds("sh03", sf, free_travel_length=20.0, max_free_travel_time=60.0, hubble=h)
+        assert w.length / h == pytest.approx(20.0, rel=1e-12)
+        myr = w.t_max * units.UNIT_TIME_CGS / h / (1e6 * 365.25 * 86400.0)
+        assert myr == pytest.approx(60.0, rel=1e-12)
