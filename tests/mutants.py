@@ -209,10 +209,8 @@ MUTANTS = {
         "physics/star_formation.py", "ctx.own(name)[parents] *= left", "ctx.own(name)[parents] *= 1.0",
         (SF,)),
     "events: a star keeps its u in the energy": Mutant(
-        "galsph/integrator.py", "                self.e_closed[k] -= float(np.sum(mass[g] * ctx.u(rows[g])))
-",
-        "                pass
-", (SF,)),
+        "galsph/integrator.py", "self.e_closed[k] -= float(np.sum(mass[g] * ctx.u(rows[g])))",
+        "self.e_closed[k] -= 0.0", (SF,)),
     "events: neighbours' sums not recomputed": Mutant(
         "galsph/integrator.py", "            self.hydro.refresh(p, self.tree, near)",
         "            pass", (K,)),
@@ -233,8 +231,7 @@ MUTANTS = {
         "physics/winds.py", "self.length = free_travel_length * self.h",
         "self.length = free_travel_length / self.h", (W,)),
     "winds: launched not decoupled": Mutant(
-        "physics/winds.py", "        ctx.decouple(g)
-", "", (W,)),
+        "physics/winds.py", "        ctx.decouple(g)\n", "", (W,)),
     "ICs: psi1 = -i k delta / k^2": Mutant(
         "ics/cosmological.py", "psi1 = [1j * k * delta_k / k2 for k in ks]",
         "psi1 = [-1j * k * delta_k / k2 for k in ks]", (CI,)),
