@@ -9,22 +9,45 @@ from galsph.particles import DM, Particles
 from galsph.physics.potentials import ExternalPotential
 
 
-def test_point_mass_and_hernquist_fields_are_minus_grad_phi():
+def test_external_fields_are_minus_grad_phi_and_phi_solves_poisson():
+    """g = -grad Phi (central differences), V_c^2 = R |g| in the plane, and for the NFW halo and
+    the Miyamoto-Nagai disk the Laplacian of Phi is 4 pi G times their published densities
+    (Navarro et al. 1997; Miyamoto & Nagai 1975, eq. 5)."""
     rng = np.random.default_rng(3)
     x = rng.normal(size=(50, 3))
-    for pot in (ExternalPotential("point_mass", 2.0, [0.1, 0, 0], softening=0.3),
-                ExternalPotential("hernquist", 2.0, [0, 0.2, 0], a=0.7)):
+    GM, a, b = 2.0, 0.7, 0.3
+    for pot in (ExternalPotential("point_mass", GM, [0.1, 0, 0], softening=0.3),
+                ExternalPotential("hernquist", GM, [0, 0.2, 0], a=a),
+                ExternalPotential("nfw", GM, [0, 0.2, 0], a=a),
+                ExternalPotential("miyamoto_nagai", GM, [0, 0.2, 0.1], a=a, b=b)):
         g, phi = pot.field(x)
         eps = 1e-6
+        lap = np.zeros(len(x))
         for k in range(3):
             dx = np.zeros(3)
             dx[k] = eps
             num = -(pot.field(x + dx)[1] - pot.field(x - dx)[1]) / (2 * eps)
             np.testing.assert_allclose(g[:, k], num, rtol=1e-6, atol=1e-9)
-        r = np.linalg.norm(x - pot.centre, axis=1)
-        # circular velocity from the radial force
-        np.testing.assert_allclose(pot.circular_velocity(r) ** 2,
-                                   r * np.linalg.norm(g, axis=1), rtol=1e-10)
+            h = 1e-3
+            dx[k] = h
+            lap += (pot.field(x + dx)[1] - 2 * phi + pot.field(x - dx)[1]) / h ** 2
+        d = x - pot.centre
+        R, z = np.hypot(d[:, 0], d[:, 1]), d[:, 2]
+        r = np.linalg.norm(d, axis=1)
+        if pot.kind == 2:
+            rho = GM / (4 * np.pi * a ** 3) / ((r / a) * (1 + r / a) ** 2)
+        elif pot.kind == 3:
+            zb = np.sqrt(z * z + b * b)
+            rho = b * b * GM / (4 * np.pi) * (a * R ** 2 + (a + 3 * zb) * (a + zb) ** 2) / (
+                (R ** 2 + (a + zb) ** 2) ** 2.5 * zb ** 3)
+        if pot.kind in (2, 3):
+            np.testing.assert_allclose(lap, 4 * np.pi * rho, rtol=1e-4)
+        plane = x.copy()
+        plane[:, 2] = pot.centre[2]
+        g, _ = pot.field(plane)
+        Rp = np.linalg.norm(plane - pot.centre, axis=1)
+        np.testing.assert_allclose(pot.circular_velocity(Rp) ** 2,
+                                   Rp * np.linalg.norm(g, axis=1), rtol=1e-10)
     pm = ExternalPotential("point_mass", 1.0, [0, 0, 0])
     np.testing.assert_allclose(pm.field(np.array([[2.0, 0, 0]]))[0][0], [-0.25, 0, 0])
 
