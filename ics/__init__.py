@@ -17,6 +17,7 @@ PROBLEMS = {
     "kelvin_helmholtz": (flows.KH_SCHEMA, flows.make_kelvin_helmholtz),
     "gresho": (flows.GRESHO_SCHEMA, flows.make_gresho),
     "keplerian": (disks.KEPLERIAN_SCHEMA, disks.make_keplerian),
+    "disk": (disks.DISK_SCHEMA, disks.make_disk),
     "blob": (clouds.BLOB_SCHEMA, clouds.make_blob),
     "uniform": (flows.UNIFORM_SCHEMA, flows.make_uniform),
     "file": (file.FILE_SCHEMA, file.make_file),

@@ -1,0 +1,92 @@
+"""Disk-galaxy initial conditions (ics/disks.py, problem = "disk"): the AGORA disk with a static
+halo, its components' masses and surface densities, and the gas on circular orbits in the
+potential an independent direct sum gives."""
+import numpy as np
+import pytest
+
+from galsph import units
+from galsph.gravity import direct_sum
+from galsph.ics.disks import DISK_SCHEMA, hernquist_from_nfw, make_disk
+from galsph.physics.potentials import ExternalPotential
+
+BOX = np.full(3, 1000.0)
+
+
+def _params(**kw):
+    p = {k: v.default for k, v in DISK_SCHEMA.items()}
+    p |= {"halo": "static", "n_gas": 4000, "n_disk": 4000, "n_bulge": 400, "hse_iterations": 2}
+    return p | kw
+
+
+def _halo(p):
+    G = units.G_CODE
+    R200 = G * p["M200"] / p["V200"] ** 2
+    M, a = hernquist_from_nfw(p["M200"], R200, p["concentration"])
+    return ExternalPotential("hernquist", G * M, 0.5 * BOX, a=a)
+
+
+@pytest.fixture(scope="module")
+def agora():
+    p = _params()
+    halo = _halo(p)
+    parts = make_disk(p, {"dim": 3, "box": BOX, "seed": 7, "gamma": 5.0 / 3.0,
+                          "potential": halo})
+    return p, halo, parts
+
+
+def test_hernquist_halo_matches_the_nfw_inside_r200():
+    """M_H (R_200/(R_200 + a))^2 = M_200 and the inner density M_H/(2 pi a^2 r) equals the NFW's
+    M_200/(4 pi A(c) r_s^2 r) (r_s = R_200/c)."""
+    M200, R200, c = 107.4, 205.3, 10.0
+    M, a = hernquist_from_nfw(M200, R200, c)
+    assert M * (R200 / (R200 + a)) ** 2 == pytest.approx(M200, rel=1e-12)
+    A = np.log1p(c) - c / (1 + c)
+    assert M / (2 * np.pi * a ** 2) == pytest.approx(M200 / (4 * np.pi * A * (R200 / c) ** 2), rel=1e-12)
+
+
+def test_disk_components_masses_and_exponential_profiles(agora):
+    """Each component has its mass; the gas's and the stars' surface densities follow
+    e^(-R/R_d) cut at 6 R_d (each annulus within 4 Poisson sigma)."""
+    p, halo, parts = agora
+    for t, M in ((0, p["gas_mass"]), (2, p["disk_mass"]), (3, p["bulge_mass"])):
+        assert parts.mass[parts.ptype == t].sum() == pytest.approx(M, rel=1e-12)
+    assert not np.any(parts.ptype == 1)
+    d = parts.pos - 0.5 * BOX
+    R = np.hypot(d[:, 0], d[:, 1])
+    Rd = p["disk_scale_length"]
+    edges = np.linspace(0, 6 * Rd, 13)
+    F = lambda r: 1 - (1 + r / Rd) * np.exp(-r / Rd)
+    for t in (0, 2):
+        n, _ = np.histogram(R[parts.ptype == t], edges)
+        want = np.sum(parts.ptype == t) * np.diff(F(edges)) / F(6 * Rd)
+        assert np.all(np.abs(n - want) < 4 * np.sqrt(want) + 1), (t, n, want)
+
+
+def test_gas_rotates_with_the_potential_of_a_direct_sum(agora):
+    """In annuli from 1.5 to 15 kpc the gas's mean v_phi^2 equals the mean R |g_R| of a direct-
+    summation force of every particle plus the halo at its particles, to 2 % (the pressure term
+    c_s^2 R dln rho/dR is ~ 0.5 % of V_c^2; a single particle's force scatters by ~6 % about
+    the azimuthal mean the ICs use), and the gas disk is thinner than the stellar z_0."""
+    p, halo, parts = agora
+    g = parts.ptype == 0
+    pick = np.flatnonzero(g)
+    acc, _ = direct_sum(parts.pos, parts.mass, 0.3, G=units.G_CODE, targets=pick)
+    acc = acc + halo.field(parts.pos[pick])[0]
+    d = parts.pos[pick] - 0.5 * BOX
+    R = np.hypot(d[:, 0], d[:, 1])
+    gR = (acc[:, 0] * d[:, 0] + acc[:, 1] * d[:, 1]) / R
+    v = parts.vel[pick]
+    vphi = (d[:, 0] * v[:, 1] - d[:, 1] * v[:, 0]) / R
+    edges = np.array([1.5, 3.0, 4.5, 6.0, 8.0, 11.0, 15.0])
+    k = np.digitize(R, edges) - 1
+    ratio = np.array([np.mean(vphi[k == j] ** 2) / np.mean(-R[k == j] * gR[k == j])
+                      for j in range(len(edges) - 1)])
+    assert np.all(np.abs(ratio - 1) < 0.02), ratio
+    assert np.median(np.abs(d[:, 2])) < p["disk_scale_height"]
+
+
+def test_a_static_halo_must_be_the_configured_potential():
+    p = _params()
+    wrong = ExternalPotential("hernquist", 1.0, 0.5 * BOX, a=10.0)
+    with pytest.raises(ValueError, match='type = "hernquist", M = 156.866, a = 42.812'):
+        make_disk(p, {"dim": 3, "box": BOX, "seed": 7, "gamma": 5 / 3, "potential": wrong})
