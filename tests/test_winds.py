@@ -128,3 +128,29 @@ def test_the_winds_units_carry_h_in_comoving_runs():
         assert w.length / h == pytest.approx(20.0, rel=1e-12)
         myr = w.t_max * units.UNIT_TIME_CGS / h / (1e6 * 365.25 * 86400.0)
         assert myr == pytest.approx(60.0, rel=1e-12)
+
+
+def test_momentum_driven_winds_scale_with_the_local_sigma():
+    """model = "momentum": sigma = sqrt(-Phi/2) of the self-gravity plus the external potential,
+    v_w = 3 sigma sqrt(f_L - 1), eta = sigma_0/sigma (Oppenheimer & Davé 2006)."""
+    from galsph.physics.potentials import ExternalPotential
+    from galsph.physics.winds import Winds
+
+    class Ctx:
+        def potential(self, rows):
+            return np.array([-2.0e4, -8.0e4, 0.0])[rows]
+
+        def positions(self, rows):
+            return np.array([[3.0, 0, 0], [0, 4.0, 0], [0, 0, 5.0]])[rows]
+
+    halo = ExternalPotential("hernquist", 1.0e6, np.zeros(3), a=2.0)
+    w = Winds("momentum", _sh03(), sigma0=150.0, luminosity_factor=2.0, potential=halo)
+    rows = np.arange(3)
+    phi = Ctx().potential(rows) + halo.field(Ctx().positions(rows))[1]
+    sig = np.sqrt(-phi / 2)
+    v, eta = w.speed_and_loading(Ctx(), rows)
+    np.testing.assert_allclose(v, 3 * sig, rtol=1e-12)
+    np.testing.assert_allclose(eta, 150.0 / sig, rtol=1e-12)
+    w = Winds("momentum", _sh03(), luminosity_factor=1.25, potential=None)
+    v, _ = w.speed_and_loading(Ctx(), rows[:2])
+    np.testing.assert_allclose(v, 3 * np.sqrt([1e4, 4e4]) * 0.5, rtol=1e-12)
