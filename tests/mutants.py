@@ -214,6 +214,9 @@ MUTANTS = {
     "events: neighbours' sums not recomputed": Mutant(
         "galsph/integrator.py", "            self.hydro.refresh(p, self.tree, near)",
         "            pass", (K,)),
+    "events: recoupling wakes no one": Mutant(
+        "galsph/integrator.py", "if back and self.individual and self.limiter and self.ti < ts.TICKS:",
+        "if False:", (K,)),
     "events: a kick's energy not counted": Mutant(
         "galsph/integrator.py", "            self.e_closed[k] += 0.5 * float(", "            self.e_closed[k] += 0.0 * float(",
         (W,)),

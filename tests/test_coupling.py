@@ -345,3 +345,47 @@ def test_the_neighbours_sums_are_recomputed_after_a_spawn_a_conversion_and_a_dec
                      for i in gas])
     np.testing.assert_allclose(p.rho[gas], want, rtol=1e-10)
     np.testing.assert_allclose(p.rho_bar[gas], want, rtol=1e-10)
+
+
+class FastLauncher(Launcher):
+    """A Launcher whose decoupled particle keeps short steps (as a wind's)."""
+
+    def timestep(self, ctx, rows):
+        dt = np.full(len(rows), np.inf)
+        dt[(ctx.ids(rows) == self.pid) & ctx.decoupled(rows)] = 1e-4
+        return dt
+
+
+def test_a_recoupled_particle_wakes_its_neighbours_at_once():
+    """In the events that recouple a particle on short steps, every gas neighbour on a step more
+    than LIMITER_DELTA bins longer is woken: its step begins now, at most LIMITER_DELTA bins
+    above the recoupled particle's (without the wake they would stay ~6 bins above)."""
+    from galsph import timestep as ts
+    m = 5
+    pos = lattice([0, 0, 0], [1, 1, 1], [m, m, m], "bcc")
+    n = len(pos)
+    pid = 37
+    p = Particles.gas(pos, np.zeros((n, 3)), np.full(n, 1.0 / n), h=np.full(n, 0.4))
+    it = Integrator(p, Hydro(HydroParams(dim=3, n_ngb=48.0), np.ones(3)), np.ones(3),
+                    courant=0.1, dt_max=0.01, dt_min=0.0, t_begin=0.0,
+                    modules=[FastLauncher(pid, 0.5, 0.013)])
+    it.start(u=np.ones(n))
+    was = False
+    while it.t < 0.05 - 1e-12:
+        it.step(0.05)
+        p = it.parts
+        w = np.flatnonzero(p.ids == pid)[0]
+        if was and not p.decoupled[w]:
+            break
+        was = bool(p.decoupled[w])
+    else:
+        pytest.fail("never recoupled")
+    d = p.pos - p.pos[w]
+    d -= np.round(d)
+    r = np.sqrt(np.sum(d * d, axis=1))
+    near = (r < np.maximum(p.h, p.h[w])) & (p.ptype == 0)
+    near[w] = False
+    assert near.sum() > 20
+    assert p.time_bin[w] >= np.median(p.time_bin) + 5
+    assert np.all(p.time_bin[near] >= p.time_bin[w] - ts.LIMITER_DELTA)
+    assert np.all(p.ti_begin[near] == it.ti)
