@@ -8,8 +8,9 @@ on).  For each, from the snapshots:
     relative change;
   - Toomre Q(R) of gas (c_s kappa/(pi G Sigma_g)) and stars (sigma_R kappa/(3.36 G Sigma_*)) at
     the start and the end, kappa^2 = R d(Omega^2)/dR + 4 Omega^2 from the gas's rotation curve;
-  - the gas's angular momentum L_z(t): max |L_z/L_z(0) - 1|, and the gas's median |z| (its
-    vertical relaxation);
+  - the angular momentum L_z(t) of the gas and of all particles (the static halo is spherical:
+    no torque on the whole): max |L_z/L_z(0) - 1|, and the gas's median |z| (its vertical
+    relaxation);
 and writes disk_stable.png and disk_stable.md.
 """
 import subprocess
@@ -39,7 +40,7 @@ def read(path):
         t = float(f["Header"].attrs["Time"])
         c = 0.5 * np.asarray(f["Header"].attrs["BoxSize"], dtype=np.float64)
         out = {}
-        for name, key in (("gas", "PartType0"), ("stars", "PartType2")):
+        for name, key in (("gas", "PartType0"), ("stars", "PartType2"), ("bulge", "PartType3")):
             g = f[key]
             d = {"pos": g["Coordinates"][...] - c, "vel": g["Velocities"][...],
                  "m": g["Masses"][...]}
@@ -71,6 +72,7 @@ def toomre(gas, stars):
     Sg, vphi, _, _ = rings(gas)
     Ss, _, sR, _ = rings(stars)
     Rc = 0.5 * (EDGES[1:] + EDGES[:-1])
+    vphi = np.convolve(np.pad(vphi, 1, mode="edge"), np.ones(3) / 3, mode="valid")  # 3 rings
     Omega2 = (vphi / Rc) ** 2
     kappa = np.sqrt(np.maximum(Rc * np.gradient(Omega2, Rc) + 4 * Omega2, 0.0))
     R = np.hypot(gas["pos"][:, 0], gas["pos"][:, 1])
@@ -99,16 +101,20 @@ def measure(out):
         if c == "gas":
             res["dv_gas"] = float(np.max(np.abs(v1[1:] / v0[1:] - 1)))
             res["vphi"] = (v0, v1)
-    L, zmed, times = [], [], []
+    L, Ltot, zmed, times = [], [], [], []
     for _, p in snaps:
         t, s = read(p)
-        g = s["gas"]
-        L.append(np.sum(g["m"] * (g["pos"][:, 0] * g["vel"][:, 1] - g["pos"][:, 1] * g["vel"][:, 0])))
-        zmed.append(float(np.median(np.abs(g["pos"][:, 2]))))
+        Lz = {c: np.sum(d["m"] * (d["pos"][:, 0] * d["vel"][:, 1] - d["pos"][:, 1] * d["vel"][:, 0]))
+              for c, d in s.items()}
+        L.append(Lz["gas"])
+        Ltot.append(sum(Lz.values()))
+        zmed.append(float(np.median(np.abs(s["gas"]["pos"][:, 2]))))
         times.append(t)
-    L = np.array(L)
+    L, Ltot = np.array(L), np.array(Ltot)
     res["dL"] = float(np.max(np.abs(L / L[0] - 1)))
-    res["L"], res["zmed"], res["times"] = L / L[0], np.array(zmed), np.array(times)
+    res["dLtot"] = float(np.max(np.abs(Ltot / Ltot[0] - 1)))
+    res["L"], res["Ltot"] = L / L[0], Ltot / Ltot[0]
+    res["zmed"], res["times"] = np.array(zmed), np.array(times)
     res["Q0"], res["Q1"] = toomre(s0["gas"], s0["stars"]), toomre(s1["gas"], s1["stars"])
     return res
 
@@ -124,7 +130,8 @@ def main():
     fig, ax = plt.subplots(1, 4, figsize=(19, 4.6))
     Rc = 0.5 * (EDGES[1:] + EDGES[:-1])
     table = ["| scheme | t (Gyr) | max ΔΣ_gas/Σ (noise) | max ΔΣ_*/Σ (noise) | max Δv_φ/v_φ gas | "
-             "max ΔL_z/L_z gas | median \\|z\\| gas, start → end (kpc) | min Q_gas, Q_* (end) |",
+             "max ΔL_z/L_z gas, all | median \\|z\\| gas, start → end (kpc) | "
+             "min Q_gas, Q_* for 1.5 < R < 3 R_d (start → end) |",
              "|---|---|---|---|---|---|---|---|"]
     for s, col in zip(SCHEMES, ("C0", "C3")):
         out = HERE / f"output_{s}"
@@ -132,11 +139,12 @@ def main():
             print(f"{s}: no snapshots")
             continue
         r = measure(out)
-        inner = Rc > 0.5
+        inner = (Rc > 1.5) & (Rc < 3 * R_D)
         table.append(f"| {s}-entropy | {r['t_Gyr']:.3f} | {r['dSigma_gas']:.3f} "
                      f"({r['noise_gas']:.3f}) | {r['dSigma_stars']:.3f} ({r['noise_stars']:.3f}) | "
-                     f"{r['dv_gas']:.3f} | {r['dL']:.2e} | {r['zmed'][0]:.3f} → "
-                     f"{r['zmed'][-1]:.3f} | {np.nanmin(r['Q1'][1][inner]):.2f}, "
+                     f"{r['dv_gas']:.3f} | {r['dL']:.1e}, {r['dLtot']:.1e} | {r['zmed'][0]:.3f} → "
+                     f"{r['zmed'][-1]:.3f} | {np.nanmin(r['Q0'][1][inner]):.2f} → "
+                     f"{np.nanmin(r['Q1'][1][inner]):.2f}, {np.nanmin(r['Q0'][2][inner]):.2f} → "
                      f"{np.nanmin(r['Q1'][2][inner]):.2f} |")
         for c, ls in (("gas", "-"), ("stars", "--")):
             S0, S1 = r[f"Sigma_{c}"]
@@ -149,11 +157,12 @@ def main():
             ax[2].plot(Rc, r["Q0"][q], ls, color="k", lw=0.8)
             ax[2].plot(Rc, r["Q1"][q], ls, color=col, label=f"{s}: Q_{lab}, end")
         tg = r["times"] * units.UNIT_TIME_CGS / (1e9 * 365.25 * 86400)
-        ax[3].plot(tg, r["L"] - 1, color=col, label=f"{s}: L_z/L_z(0) − 1")
+        ax[3].plot(tg, r["L"] - 1, color=col, label=f"{s}: gas L_z/L_z(0) − 1")
+        ax[3].plot(tg, r["Ltot"] - 1, ":", color=col, label=f"{s}: all particles")
     ax[0].set(xlabel="R (kpc)", ylabel="Σ (M☉/pc²)", title="surface density (black: t = 0)")
     ax[1].set(xlabel="R (kpc)", ylabel="km/s", title="gas rotation (black: t = 0)")
     ax[2].set(xlabel="R (kpc)", ylabel="Q", yscale="log", title="Toomre Q (black: t = 0)")
-    ax[3].set(xlabel="t (Gyr)", title="gas angular momentum")
+    ax[3].set(xlabel="t (Gyr)", title="angular momentum (static spherical halo)")
     for x in ax:
         x.legend(fontsize=7)
     fig.tight_layout()
