@@ -90,3 +90,24 @@ def test_a_static_halo_must_be_the_configured_potential():
     wrong = ExternalPotential("hernquist", 1.0, 0.5 * BOX, a=10.0)
     with pytest.raises(ValueError, match='type = "hernquist", M = 156.866, a = 42.812'):
         make_disk(p, {"dim": 3, "box": BOX, "seed": 7, "gamma": 5 / 3, "potential": wrong})
+
+
+def test_a_live_halo_and_the_bulge_are_in_virial_equilibrium():
+    """halo = "live": type-1 particles carrying M_H - M_disks - M_bulge (the 99 % inside the
+    sampled radius), and the halo's and the bulge's isotropic Jeans velocities satisfy the
+    virial theorem of each component in the total field, 2 K = -sum m x.g, to 5 % (a direct
+    sum; the disks' mass is spherical in their Jeans integral)."""
+    p = _params(halo="live", n_halo=6000, n_gas=1500, n_disk=1500, n_bulge=600)
+    parts = make_disk(p, {"dim": 3, "box": BOX, "seed": 3, "gamma": 5.0 / 3.0})
+    G = units.G_CODE
+    M, a = hernquist_from_nfw(p["M200"], G * p["M200"] / p["V200"] ** 2, p["concentration"])
+    halo = parts.ptype == 1
+    M_rest = p["disk_mass"] + p["gas_mass"] + p["bulge_mass"]
+    assert parts.mass[halo].sum() == pytest.approx(0.99 * (M - M_rest), rel=1e-12)
+    acc, _ = direct_sum(parts.pos, parts.mass, 0.02, G=G)      # well inside the bulge's a
+    x = parts.pos - 0.5 * BOX
+    for t in (1, 3):
+        s = parts.ptype == t
+        K2 = np.sum(parts.mass[s] * np.sum(parts.vel[s] ** 2, axis=1))
+        W = np.sum(parts.mass[s] * np.sum(x[s] * acc[s], axis=1))
+        assert K2 / -W == pytest.approx(1.0, abs=0.05), (t, K2 / -W)
