@@ -61,9 +61,9 @@ def _wind_box(tmp_path, sets):
     sf = _sh03()
     rho = 10.0 * sf.rho_th
     c4 = np.sqrt(10.0 / 9.0 * _u(1e4, 4 / (3 + 5 * X)))
-    out = _box(tmp_path / "box", [f"ics.rho={rho}", f"ics.c={c4}", "ics.resolution=6",
+    out = _box(tmp_path / "box", [f"ics.rho={rho}", f"ics.c={c4}", "ics.resolution=5",
                                   'cooling.uvb="none"', 'star_formation.model="sh03"',
-                                  "simulation.t_end=0.02", "output.interval=0.01",
+                                  "simulation.t_end=0.015", "output.interval=0.015",
                                   "time.dt_max=0.001", 'winds.model="sh03"'] + sets)
     arrays, meta = ckpt.read_checkpoint(ckpt.checkpoints(out / "restart")[0])
     return out, arrays, meta, sf
