@@ -40,7 +40,7 @@ PROBLEMS = {   # small versions of the run directories, individual timesteps (th
     "sf_winds": ("cooling_box", ["ics.rho=0.0041787", "ics.c=15.288", "ics.resolution=6",
                                  'cooling.uvb="none"', 'star_formation.model="sh03"',
                                  'winds.model="sh03"', "winds.free_travel_length=0.5",
-                                 "simulation.t_end=0.006", "output.interval=0.003",
+                                 "simulation.t_end=0.004", "output.interval=0.002",
                                  "time.dt_max=0.001"]),
     # comoving: gas and dark matter, TreePM, the timeline in ln a
     # (dt_max large: the gravity criterion spreads the bins)
