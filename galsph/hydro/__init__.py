@@ -143,15 +143,8 @@ class Hydro:
         n = parts.n
         s = self.state(parts)
         dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=np.float64), (n,)))
-        x = self.scheme.weights(parts.mass, parts.A, p.gamma)
-        tol = p.h_tolerance if iterate_h else np.inf
-        vel = parts.vel if vel is None else vel
-        acc = parts.acc if acc is None else acc
-        solve_h_and_sums(*walk_args(tree, active), parts.pos, vel, acc, parts.mass, x,
-                         parts.h, active, self.period, p.dim, self.kid, self.sigma, self.kappa,
-                         p.n_ngb, tol, p.h_min, self.h_max, p.h_max_iterations,
-                         s.number, s.dn_dH, s.rho_sum, s.y, s.dy_dH, s.grad, s.h_status,
-                         p.viscosity == "cullen-dehnen", parts.neighbour_mask())
+        x = self._sums(parts, tree, active, p.h_tolerance if iterate_h else np.inf,
+                       parts.vel if vel is None else vel, parts.acc if acc is None else acc)
         user_cap = self.h_max < self.h_periodic
         if user_cap:
             # a user cap: accept H = h_max, without grad-h term for those particles
@@ -167,9 +160,7 @@ class Hydro:
             raise HydroError(f"smoothing length failed for {nbad} particle(s) (ids {ids}...): {why}",
                              parts.ids[bad])
         ia = np.flatnonzero(active)       # index arrays: cheap when few particles are active
-        parts.rho[ia] = s.rho_sum[ia]
-        self.scheme.finish_density(s.y, s.dy_dH, s.number, s.dn_dH, s.rho_sum, parts.A, parts.h, p.gamma,
-                                   p.dim, active, parts.P_bar, parts.rho_bar, parts.c, s.F)
+        self._finish(parts, active, ia)
         if user_cap:
             s.F[capped] = 0.0
         if p.h_min > 0:                   # H held at h_min: no constraint, no grad-h term
@@ -201,21 +192,33 @@ class Hydro:
         rho = sum_j m_j W(r_ij, H_i), P-SPH's y and P_bar, rho_bar, c, F), after their
         neighbours changed: a star spawned (less mass), gas converted or (de)coupled.  The
         velocity gradients, the viscosity switch and H keep the values of their last pass."""
+        s = self.state(parts)
+        x = self._sums(parts, tree, sel, np.inf, parts.vel, parts.acc)
+        ia = np.flatnonzero(sel)
+        F = s.F[ia]
+        self._finish(parts, sel, ia)
+        s.F[ia] = np.where(F == 0.0, 0.0, s.F[ia])     # capped H: still no grad-h term
+        s.x_density[ia] = x[ia]           # their weights now (thermal_energy: y of these weights)
+
+    def _sums(self, parts, tree, sel, tol, vel, acc):
+        """The neighbour sums of the gas sel (H iterated to tol; inf: at the present H) over
+        the seen gas; returns the weights x they used."""
         p = self.p
         s = self.state(parts)
         x = self.scheme.weights(parts.mass, parts.A, p.gamma)
-        solve_h_and_sums(*walk_args(tree, sel), parts.pos, parts.vel, parts.acc, parts.mass, x,
+        solve_h_and_sums(*walk_args(tree, sel), parts.pos, vel, acc, parts.mass, x,
                          parts.h, sel, self.period, p.dim, self.kid, self.sigma, self.kappa,
-                         p.n_ngb, np.inf, p.h_min, self.h_max, p.h_max_iterations,
+                         p.n_ngb, tol, p.h_min, self.h_max, p.h_max_iterations,
                          s.number, s.dn_dH, s.rho_sum, s.y, s.dy_dH, s.grad, s.h_status,
                          p.viscosity == "cullen-dehnen", parts.neighbour_mask())
-        ia = np.flatnonzero(sel)
-        F = s.F[ia]
+        return x
+
+    def _finish(self, parts, sel, ia):
+        """rho, P_bar, rho_bar, c and F of the gas sel from its sums."""
+        p, s = self.p, self.state(parts)
         parts.rho[ia] = s.rho_sum[ia]
         self.scheme.finish_density(s.y, s.dy_dH, s.number, s.dn_dH, s.rho_sum, parts.A, parts.h,
                                    p.gamma, p.dim, sel, parts.P_bar, parts.rho_bar, parts.c, s.F)
-        s.F[ia] = np.where(F == 0.0, 0.0, s.F[ia])     # capped H: still no grad-h term
-        s.x_density[ia] = x[ia]           # their weights now (thermal_energy: y of these weights)
 
     def physical_div_v(self, parts, frame):
         """div_r v = div_x u + d H (comoving; the module docstring)."""
