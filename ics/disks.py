@@ -89,7 +89,13 @@ DISK_SCHEMA = {
     "radial_dispersion_ratio": Key("float", 1.0, min=0.0, exclusive_min=True,
                                    help="f_R of sigma_R^2 = f_R sigma_z^2 (MakeDisk's)"),
     "truncation": Key("float", 6.0, min=1.0, help="disks cut at this many scale lengths"),
-    "n_gas": Key("int", 20000, min=100, max=100_000_000),
+    "corona_mass": Key("float", 0.0, min=0.0,
+                       help="hot gaseous halo inside corona_radius (1e10 Msun; 0: none)"),
+    "corona_core_radius": Key("float", 5.0, min=0.0, exclusive_min=True,
+                              help="r_c of rho ∝ (1 + r^2/r_c^2)^(-3 beta/2) (kpc)"),
+    "corona_beta": Key("float", 2.0 / 3.0, min=0.0, exclusive_min=True),
+    "corona_radius": Key("float", 100.0, min=0.0, exclusive_min=True, help="kpc"),
+    "n_gas": Key("int", 20000, min=100, max=100_000_000, help="gas disk particles"),
     "n_disk": Key("int", 20000, min=0, max=100_000_000),
     "n_bulge": Key("int", 2500, min=0, max=100_000_000),
     "n_halo": Key("int", 100000, min=0, max=100_000_000, help="live halo particles"),
@@ -128,6 +134,34 @@ def _isotropic(r, rng):
     phi = rng.uniform(0.0, 2.0 * np.pi, len(r))
     s = np.sqrt(1.0 - mu * mu)
     return r[:, None] * np.stack([s * np.cos(phi), s * np.sin(phi), mu], axis=1)
+
+
+def _beta_density(r, params):
+    """The corona's rho(r)/rho_0 = (1 + r^2/r_c^2)^(-3 beta/2)."""
+    return (1.0 + (r / params["corona_core_radius"]) ** 2) ** (-1.5 * params["corona_beta"])
+
+
+def _corona(params, m, M_in, r_grid, G, gamma, rng, rho_disk):
+    """A hot gaseous halo at rest, rho = rho_0 (1 + r^2/r_c^2)^(-3 beta/2) out to corona_radius
+    with corona_mass inside it, in hydrostatic equilibrium in the spherical mass M(<r) (its own
+    included): P(r) = ∫_r^inf rho G M(<r')/r'^2 dr' (the profile continued past its edge, which
+    then expands into vacuum), u = P/((gamma - 1) rho).  Particles of the gas disk's mass m, drawn
+    only where the corona is denser than the gas disk's rho_disk(R, z): (positions about the
+    centre, u, M_corona(<r) on r_grid)."""
+    rc, r_max, M_c = params["corona_core_radius"], params["corona_radius"], params["corona_mass"]
+    shape = _beta_density(r_grid, params)
+    dM = 4 * np.pi * r_grid ** 2 * shape
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (dM[1:] + dM[:-1]) * np.diff(r_grid))])
+    rho0 = M_c / np.interp(r_max, r_grid, cum)
+    M_corona = rho0 * np.minimum(cum, np.interp(r_max, r_grid, cum))
+    n = int(round(M_c / m))
+    r = np.interp(rng.uniform(size=n) * M_c / rho0, cum, r_grid)
+    x = _isotropic(r, rng)
+    keep = rho0 * _beta_density(r, params) > rho_disk(np.hypot(x[:, 0], x[:, 1]), x[:, 2])
+    y = rho0 * shape * G * (M_in(r_grid) + M_corona) / r_grid ** 2    # M_in without the corona yet
+    P = np.concatenate([np.cumsum((0.5 * (y[1:] + y[:-1]) * np.diff(r_grid))[::-1])[::-1], [0.0]])
+    u = np.interp(r[keep], r_grid, P / (rho0 * shape)) / (gamma - 1.0)
+    return x[keep], u, M_corona
 
 
 class _Field:
@@ -231,6 +265,28 @@ def make_disk(params, ctx) -> Particles:
         w = np.clip((R_gas - R_grid[k]) / (R_grid[k + 1] - R_grid[k]), 0.0, 1.0)
         zk = np.array([np.interp(np.abs(u_z), cdf[j], z_grid) for j in range(len(R_grid))])
         gas[:, 2] = np.sign(u_z) * ((1 - w) * zk[k, np.arange(len(k))] + w * zk[k + 1, np.arange(len(k))])
+    # the spherical mass (the disks' taken as spherical) for the Jeans and corona equilibria
+    r_grid = np.geomspace(1e-3 * Rd, 1e3 * a_H, 2000)
+
+    M_dm = M_H if halo is not None else M_halo
+    M_corona = np.zeros_like(r_grid)
+
+    def M_in(r):
+        disks = Md * (1 - (1 + r / Rd) * np.exp(-r / Rd)) + Mg * (1 - (1 + r / Rg) * np.exp(-r / Rg))
+        return (M_dm * r ** 2 / (r + a_H) ** 2 + Mb * r ** 2 / (r + params["bulge_scale"]) ** 2
+                + disks + np.interp(r, r_grid, M_corona))
+
+    n_disk_gas = len(gas)
+    corona, u_corona = np.zeros((0, 3)), np.zeros(0)
+    if params["corona_mass"] > 0:
+        rho_g0 = (Mg / (2 * np.pi * Rg ** 2) * np.exp(-R_grid / Rg))[:, None] * shape / (
+            2.0 * np.trapezoid(shape, z_grid, axis=1))[:, None]
+        corona, u_corona, M_corona[:] = _corona(
+            params, m["gas"], M_in, r_grid, G, gam, rng,
+            lambda R, z: np.where(R < cut * Rg, fld.at(rho_g0, R, z), 0.0))
+        gas = np.concatenate([gas, corona])
+        n["gas"] += len(corona)
+        check_count(sum(n.values()))
     pos = np.concatenate([gas, disk, bulge, dm])
     mass = np.concatenate([np.full(len(gas), m["gas"]), np.full(len(disk), m["disk"]),
                            np.full(len(bulge), m["bulge"]), np.full(len(dm), m["halo"])])
@@ -242,9 +298,9 @@ def make_disk(params, ctx) -> Particles:
     rho0 = Sigma_g / np.trapezoid(shape, z_grid, axis=1)
     lnrho = np.log(np.maximum(rho0[:, None] * shape, 1e-300))
     dlnrho = np.gradient(lnrho, R_grid, axis=0)
-    vphi2 = fld.at(vc2 + c2 * R_grid[:, None] * dlnrho, R_gas, gas[:, 2])
+    vphi2 = fld.at(vc2 + c2 * R_grid[:, None] * dlnrho, R_gas, gas[:n_disk_gas, 2])
     vphi = np.sqrt(np.maximum(vphi2, 0.0))
-    vel[:len(gas), 0], vel[:len(gas), 1] = -vphi * np.sin(ph_g), vphi * np.cos(ph_g)
+    vel[:n_disk_gas, 0], vel[:n_disk_gas, 1] = -vphi * np.sin(ph_g), vphi * np.cos(ph_g)
     # stellar disk: the Jeans equations at (R, z)
     if len(disk):
         sech2 = 1.0 / np.cosh(z_grid / z0) ** 2
@@ -273,13 +329,6 @@ def make_disk(params, ctx) -> Particles:
         vel[s, 1] = vR * np.sin(ph) + vp * np.cos(ph)
         vel[s, 2] = rng.normal(0, 1, len(disk)) * sz
     # bulge and halo: isotropic Jeans in the spherical mass
-    r_grid = np.geomspace(1e-3 * Rd, 1e3 * a_H, 2000)
-
-    def M_in(r):
-        disks = Md * (1 - (1 + r / Rd) * np.exp(-r / Rd)) + Mg * (1 - (1 + r / Rg) * np.exp(-r / Rg))
-        return M_H * r ** 2 / (r + a_H) ** 2 * (M_halo / M_H) + Mb * r ** 2 / (
-            r + params["bulge_scale"]) ** 2 + disks
-
     dPhi = G * M_in(r_grid) / r_grid ** 2
     start = len(gas) + len(disk)
     for comp, M_c, a_c in (("bulge", Mb, params["bulge_scale"]), ("halo", M_halo, a_H)):
@@ -298,7 +347,12 @@ def make_disk(params, ctx) -> Particles:
     pos = pos + 0.5 * np.asarray(ctx["box"], dtype=np.float64)
     H = np.full(len(pos), 0.0)
     H[:len(gas)] = 2.0 * z0
+    if len(corona):                     # the corona's own spacing, (n_ngb m/(4/3 pi rho))^(1/3)
+        rho_c = _beta_density(np.linalg.norm(corona, axis=1), params)
+        H[n_disk_gas:len(gas)] = (3 * ctx.get("n_ngb", 48) * m["gas"] / (4 * np.pi * rho_c)) ** (1 / 3)
     parts = Particles.gas(pos, vel, mass, h=H)
     parts.ptype[:] = ptype
-    parts.extra["u"] = np.where(ptype == 0, c2 / (gam - 1.0), 0.0)
+    u = np.where(ptype == 0, c2 / (gam - 1.0), 0.0)
+    u[n_disk_gas:len(gas)] = u_corona
+    parts.extra["u"] = u
     return parts

@@ -46,6 +46,7 @@ K = "tests/test_coupling.py"
 CO = "tests/test_cooling.py"
 CI, LI = "tests/test_cosmo_ics.py", "tests/test_linear.py"
 SF, W = "tests/test_star_formation.py", "tests/test_winds.py"
+D = "tests/test_disk.py"
 
 MUTANTS = {
     "grad-h factor F = 0": Mutant(
@@ -269,6 +270,14 @@ MUTANTS = {
     "SO radius: rho_crit(z) without Omega_Lambda": Mutant(
         "galsph/analysis.py", "(om + (1.0 - om - ol) * a + ol * a ** 3) / om",
         "(om + (1.0 - om - ol) * a) / om", ("tests/test_halos.py",)),
+    "disk ICs: Hernquist matching b = A(c)/c^2": Mutant(
+        "ics/disks.py", "b = 2.0 * A / c ** 2", "b = A / c ** 2", (D,)),
+    "corona: u = P/rho (no gamma - 1)": Mutant(
+        "ics/disks.py", "P / (rho0 * shape)) / (gamma - 1.0)", "P / (rho0 * shape))", (D,)),
+    "corona: its own mass left out of M(<r)": Mutant(
+        "ics/disks.py", "(M_in(r_grid) + M_corona)", "(M_in(r_grid) + 0.0 * M_corona)", (D,)),
+    "corona: beta exponent -beta/2": Mutant(
+        "ics/disks.py", "** (-1.5 * params[\"corona_beta\"])", "** (-0.5 * params[\"corona_beta\"])", (D,)),
 }
 
 

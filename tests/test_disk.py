@@ -111,3 +111,39 @@ def test_a_live_halo_and_the_bulge_are_in_virial_equilibrium():
         K2 = np.sum(parts.mass[s] * np.sum(parts.vel[s] ** 2, axis=1))
         W = np.sum(parts.mass[s] * np.sum(x[s] * acc[s], axis=1))
         assert K2 / -W == pytest.approx(1.0, abs=0.05), (t, K2 / -W)
+
+
+def test_the_corona_follows_its_beta_profile_in_hydrostatic_equilibrium():
+    """A hot corona (corona_mass > 0): its mass in shells follows the beta model (4 sigma per
+    shell), and its pressure P = (gamma - 1) rho u falls between two radii by ∫ rho G M(<r)/r^2
+    dr, M(<r) counted from all the particles plus the static halo (2 % outside the disk)."""
+    p = _params(n_gas=2000, n_disk=2000, n_bulge=200, corona_mass=0.5)
+    halo = _halo(p)
+    gam = 5.0 / 3.0
+    parts = make_disk(p, {"dim": 3, "box": BOX, "seed": 5, "gamma": gam, "potential": halo})
+    m_gas = p["gas_mass"] / p["n_gas"]
+    c = parts.ptype == 0
+    c[np.flatnonzero(c)[:p["n_gas"]]] = False                      # the corona's rows
+    r = np.linalg.norm(parts.pos[c] - 0.5 * BOX, axis=1)
+    assert c.sum() == pytest.approx(p["corona_mass"] / m_gas, rel=0.02)   # little lies in the disk
+    assert r.max() <= p["corona_radius"] and np.all(parts.mass[c] == m_gas)
+    rc, beta = p["corona_core_radius"], p["corona_beta"]
+    grid = np.linspace(0, p["corona_radius"], 20001)
+    cum = np.concatenate([[0], np.cumsum(4 * np.pi * grid[1:] ** 2 * (1 + (grid[1:] / rc) ** 2)
+                                         ** (-1.5 * beta) * np.diff(grid))])
+    edges = np.array([10.0, 20.0, 35.0, 50.0, 70.0, 100.0])
+    expect = np.diff(np.interp(edges, grid, cum)) / cum[-1] * p["corona_mass"] / m_gas
+    counts = np.histogram(r, edges)[0]
+    assert np.all(np.abs(counts - expect) < 4 * np.sqrt(expect)), (counts, expect)
+    rho0 = p["corona_mass"] / cum[-1]
+    rho = lambda x: rho0 * (1 + (x / rc) ** 2) ** (-1.5 * beta)
+    P = (gam - 1) * rho(r) * parts.extra["u"][c]
+    r_all = np.sort(np.linalg.norm(parts.pos - 0.5 * BOX, axis=1))
+    m_all = np.cumsum(parts.mass[np.argsort(np.linalg.norm(parts.pos - 0.5 * BOX, axis=1))])
+    G = units.G_CODE
+    for r1, r2 in ((15.0, 30.0), (30.0, 60.0), (60.0, 90.0)):
+        x = np.linspace(r1, r2, 2001)
+        M = np.interp(x, r_all, m_all) + halo.GM / G * x ** 2 / (x + halo.a) ** 2
+        dP = np.trapezoid(rho(x) * G * M / x ** 2, x)
+        P1, P2 = (np.interp(q, np.sort(r), P[np.argsort(r)]) for q in (r1, r2))
+        assert P1 - P2 == pytest.approx(dP, rel=0.02), (r1, r2)
