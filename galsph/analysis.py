@@ -2,7 +2,8 @@
 own units, the snapshots of a run's output directories, radial and Lagrangian-radius profiles,
 the velocity power spectrum of a periodic cube, and for cosmological boxes the matter power
 spectra, friends-of-friends halos (yt_astro_analysis) with their mass function, temperature-
-density phase diagrams and projections (yt).
+density phase diagrams and projections (yt), and for disk galaxies face-on and edge-on maps,
+cylindrical profiles, the star-formation history and the gas's mass fluxes through planes.
 
 The problems' measurements, plots and run-directory reports (`runs/<name>/analyse.py`) are in
 `galsph.validation`.
@@ -19,15 +20,22 @@ from .kernels import KERNELS, w_and_dw
 from .units import UNIT_MASS_CGS
 from .kernels import sigma as kernel_sigma
 
+X_HYDROGEN, M_P_CGS = 0.76, 1.67262192e-24      # hydrogen mass fraction, proton mass (g)
+
+
+STAR_TYPES = ("PartType2", "PartType3", "PartType4")   # a disk's stars, its bulge, stars formed
+
 
 def load(path, mean_molecular_weight=None):
-    """yt.load with the unit base written in the snapshot header (identical for default units)
-    and, for gas without `ElectronAbundance` (no cooling), a mean molecular weight for yt's
+    """yt.load with the unit base written in the snapshot header (identical for default units),
+    the particle union "stars" of the types in STAR_TYPES that the file holds, and, for gas
+    without `ElectronAbundance` (no cooling), a mean molecular weight for yt's
     ("gas", "temperature"): `mean_molecular_weight`, else the run's [hydro]
     mean_molecular_weight from the snapshot's parameters (yt's own default is fully ionised
     primordial gas, mu = 0.59)."""
     import h5py
     import yt
+    from yt.data_objects.unions import ParticleUnion
     with h5py.File(path, "r") as f:
         h = f["Header"].attrs
         base = {"UnitLength_in_cm": float(h["UnitLength_In_CGS"]),
@@ -39,6 +47,10 @@ def load(path, mean_molecular_weight=None):
         if "PartType0/ElectronAbundance" in f:
             mu = None
     ds = yt.load(str(path), unit_base=base)
+    ds.index                                            # (the particle types are known after it)
+    stars = [p for p in STAR_TYPES if p in ds.particle_types_raw]
+    if stars and "stars" not in ds.particle_types:
+        ds.add_particle_union(ParticleUnion("stars", stars))
     if mu is not None:
         ds.mu = float(mu)   # read when the temperature is derived (yt's HDF5 Gadget/GIZMO
     return ds               # datasets take no mean_molecular_weight argument)
@@ -331,16 +343,22 @@ def projection(snapshot, out=None, axis="z", width=None, fields=(("gas", "densit
 
 
 def phase_diagram(snapshot, x_bins=np.linspace(-1.5, 3.5, 51), y_bins=None,
-                  mean_molecular_weight=None):
-    """The gas's mass in bins of log10(ρ/ρ̄_gas) and log10(T/K) from yt's fields (T as `load`
-    gives it): (x edges, y edges, mass fraction per bin), and the per-particle
-    (log ρ/ρ̄, log T, mass) it was binned from."""
+                  mean_molecular_weight=None, density="overdensity"):
+    """The gas's mass in bins of log10(ρ/ρ̄_gas) (density = "overdensity", ρ̄ over the box) or
+    log10(n_H/cm⁻³) (density = "n_H", X = 0.76) and log10(T/K) from yt's fields (T as `load`
+    gives it): (x edges, y edges, mass fraction per bin), and the per-particle (x, log T, mass)
+    it was binned from."""
     ad = load(snapshot, mean_molecular_weight).all_data()
     rho = ad["gas", "density"].to("g/cm**3").d
     m = ad["gas", "mass"].to("g").d
     T = ad["gas", "temperature"].to("K").d
-    mean = m.sum() / float(ad.ds.domain_width.prod().to("cm**3"))
-    x, y = np.log10(rho / mean), np.log10(T)
+    if density == "n_H":
+        x = np.log10(X_HYDROGEN * rho / M_P_CGS)
+    elif density == "overdensity":
+        x = np.log10(rho / (m.sum() / float(ad.ds.domain_width.prod().to("cm**3"))))
+    else:
+        raise ValueError(f'density = {density!r}: "overdensity" or "n_H"')
+    y = np.log10(T)
     if y_bins is None:
         y_bins = np.linspace(np.floor(y.min()), np.ceil(y.max()), 51)
     H, xe, ye = np.histogram2d(x, y, bins=(x_bins, y_bins), weights=m / m.sum())
@@ -355,3 +373,108 @@ def mass_function(masses, box, bins):
     width = np.diff(edges)
     centres = 0.5 * (edges[1:] + edges[:-1])
     return centres, counts / V / width, np.sqrt(counts) / V / width, counts
+
+
+# -- disk galaxies ---------------------------------------------------------------------------------
+
+def _about(ds, centre):
+    """The centre (kpc, a numpy triple): `centre` if given, else the middle of the domain."""
+    if centre is None:
+        return ds.domain_center.to("kpc").d
+    return np.asarray(centre, dtype=np.float64)
+
+
+def disk_maps(snapshot, width=100.0, resolution=400, fields=("density", "temperature",
+              "metallicity"), centre=None, mean_molecular_weight=None):
+    """Face-on (along z) and edge-on (along y) yt projections of gas fields through a cube of
+    side `width` (kpc) about `centre` (default the middle of the box): the column density
+    (g cm⁻²) and the density-weighted mean of the others (K; the metal mass fraction):
+    {(view, field): 2D array [resolution, resolution]} with view "face" ([y, x]) or "edge"
+    ([z, x]): rows run along the map's vertical axis, as imshow(origin="lower") draws it."""
+    ds = load(snapshot, mean_molecular_weight)
+    c = ds.arr(_about(ds, centre), "kpc")
+    half = ds.quan(0.5 * width, "kpc")
+    region = ds.box(c - half, c + half)
+    out = {}
+    for view, axis in (("face", "z"), ("edge", "y")):
+        for f in fields:
+            field = ("gas", f)
+            weight = None if f == "density" else ("gas", "density")
+            prj = ds.proj(field, axis, weight_field=weight, center=c, data_source=region)
+            frb = prj.to_frb((width, "kpc"), resolution, center=c)
+            img = frb[field]
+            img = img.to({"density": "g/cm**2", "temperature": "K"}[f]).d if f in (
+                "density", "temperature") else img.d
+            out[view, f] = np.asarray(img).T if view == "edge" else np.asarray(img)
+    return out
+
+
+def disk_profiles(snapshot, edges, z_max=2.0, centre=None):
+    """Cylindrical profiles in annuli of R (kpc, `edges`) within |z| < z_max (kpc) of `centre`:
+    {"R": mid-radii, "Sigma_gas", "Sigma_stars" (Msun pc⁻², all STAR_TYPES), "Sigma_sfr"
+    (Msun yr⁻¹ kpc⁻², the gas's StarFormationRate when written), "v_phi" (the gas's mass-weighted
+    mean, km/s), "n_gas" (particles per annulus)}."""
+    ds = load(snapshot)
+    ad = ds.all_data()
+    c = _about(ds, centre)
+    area = np.pi * np.diff(np.asarray(edges, dtype=np.float64) ** 2)       # kpc²
+
+    def binned(ptype, weights):
+        x = ad[ptype, "particle_position"].to("kpc").d - c
+        sel = np.abs(x[:, 2]) < z_max
+        R = np.hypot(x[sel, 0], x[sel, 1])
+        return [np.histogram(R, edges, weights=None if w is None else w[sel])[0] for w in weights]
+
+    m_gas = ad["PartType0", "particle_mass"].to("Msun").d
+    x = ad["PartType0", "particle_position"].to("kpc").d - c
+    v = ad["PartType0", "particle_velocity"].to("km/s").d
+    R = np.maximum(np.hypot(x[:, 0], x[:, 1]), 1e-12)
+    vphi = (x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0]) / R
+    sfr = ad["PartType0", "StarFormationRate"].d if ("PartType0", "StarFormationRate") in \
+        ds.field_list else np.zeros_like(m_gas)
+    n, mg, mv, s = binned("PartType0", (None, m_gas, m_gas * vphi, sfr))
+    ms = np.zeros_like(mg)
+    for p in STAR_TYPES:
+        if p in ds.particle_types_raw:
+            ms = ms + binned(p, (ad[p, "particle_mass"].to("Msun").d,))[0]
+    edges = np.asarray(edges, dtype=np.float64)
+    return {"R": 0.5 * (edges[1:] + edges[:-1]), "Sigma_gas": mg / area / 1e6,
+            "Sigma_stars": ms / area / 1e6, "Sigma_sfr": s / area,
+            "v_phi": np.where(mg > 0, mv / np.maximum(mg, 1e-300), np.nan), "n_gas": n}
+
+
+def star_formation_history(snapshot, bins):
+    """SFR(t) in Msun yr⁻¹ of the stars formed in the run (PartType4: StellarFormationTime and
+    Masses) in time bins `bins` (Myr; the age of the universe in comoving runs, whose
+    StellarFormationTime is the scale factor): (bin centres, SFR); zero where none formed."""
+    ds = load(snapshot)
+    bins = np.asarray(bins, dtype=np.float64)
+    if "PartType4" not in ds.particle_types_raw:
+        return 0.5 * (bins[1:] + bins[:-1]), np.zeros(len(bins) - 1)
+    ad = ds.all_data()
+    t = ad["PartType4", "StellarFormationTime"].d
+    t = ds.cosmology.t_from_a(t).to("Myr").d if ds.cosmological_simulation else \
+        t * ds.time_unit.to("Myr").d
+    m = ad["PartType4", "particle_mass"].to("Msun").d
+    formed = np.histogram(t, bins, weights=m)[0]
+    return 0.5 * (bins[1:] + bins[:-1]), formed / (np.diff(bins) * 1e6)
+
+
+def plane_fluxes(snapshot, heights=(10.0, 20.0), thickness=2.0, centre=None, radius=None):
+    """The gas's mass fluxes through the planes |z| = z_k (kpc, both sides summed), from the
+    slabs |z| in z_k ± thickness/2: out = Σ m |v_z| / thickness over v_z z > 0, in = the same
+    over v_z z < 0, within a cylinder of `radius` (kpc; default all): {z_k: (out, in)} in
+    Msun yr⁻¹ (a mass crossing at v_z spends thickness/|v_z| in the slab)."""
+    ds = load(snapshot)
+    ad = ds.all_data()
+    x = ad["PartType0", "particle_position"].to("kpc").d - _about(ds, centre)
+    vz = ad["PartType0", "particle_velocity"][:, 2].to("kpc/yr").d
+    m = ad["PartType0", "particle_mass"].to("Msun").d
+    inside = np.ones(len(m), bool) if radius is None else np.hypot(x[:, 0], x[:, 1]) < radius
+    out = {}
+    for zk in heights:
+        slab = inside & (np.abs(np.abs(x[:, 2]) - zk) < 0.5 * thickness)
+        up = vz * np.sign(x[:, 2]) > 0
+        out[zk] = (float(np.sum(m[slab & up] * np.abs(vz[slab & up]))) / thickness,
+                   float(np.sum(m[slab & ~up] * np.abs(vz[slab & ~up]))) / thickness)
+    return out

@@ -46,7 +46,7 @@ K = "tests/test_coupling.py"
 CO = "tests/test_cooling.py"
 CI, LI = "tests/test_cosmo_ics.py", "tests/test_linear.py"
 SF, W = "tests/test_star_formation.py", "tests/test_winds.py"
-D = "tests/test_disk.py"
+D, DA = "tests/test_disk.py", "tests/test_disk_analysis.py"
 
 MUTANTS = {
     "grad-h factor F = 0": Mutant(
@@ -278,6 +278,16 @@ MUTANTS = {
         "ics/disks.py", "(M_in(r_grid) + M_corona)", "(M_in(r_grid) + 0.0 * M_corona)", (D,)),
     "corona: beta exponent -beta/2": Mutant(
         "ics/disks.py", "** (-1.5 * params[\"corona_beta\"])", "** (-0.5 * params[\"corona_beta\"])", (D,)),
+    "disk maps: the edge-on map not turned to [z, x]": Mutant(
+        "galsph/analysis.py", 'np.asarray(img).T if view == "edge"', 'np.asarray(img).T if view == "face"',
+        (DA,)),
+    "plane fluxes: the slab's thickness left out": Mutant(
+        "galsph/analysis.py", "np.abs(vz[slab & up]))) / thickness", "np.abs(vz[slab & up])))", (DA,)),
+    "disk profiles: v_phi with the wrong sign of x v_y - y v_x": Mutant(
+        "galsph/analysis.py", "vphi = (x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0]) / R",
+        "vphi = (x[:, 1] * v[:, 0] - x[:, 0] * v[:, 1]) / R", (DA,)),
+    "SFH: comoving formation times read as code times": Mutant(
+        "galsph/analysis.py", "if ds.cosmological_simulation else", "if False else", (DA,)),
 }
 
 
