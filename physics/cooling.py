@@ -568,11 +568,13 @@ class Cooling(Module):
         ctx.own("NeutralHydrogenAbundance")[g] = nH0
 
     def timestep(self, ctx, rows):
-        """dt <= timestep_factor u / |du/dt| for the gas rows."""
+        """dt <= timestep_factor u / |du/dt| for the gas rows, but for decoupled ones (winds):
+        no hydro work enters their energy, so the implicit solve over any step is their exact
+        cooling (a wind launched from the dense ISM has t_cool ~ 100 yr)."""
         if self.timestep_factor <= 0:
             return None
         dt = np.full(len(rows), np.inf)
-        g = np.isin(rows, self._gas(ctx, rows))
+        g = np.isin(rows, self._gas(ctx, rows)) & ~ctx.decoupled(rows)
         dt[g] = self.timestep_factor * ctx.field("t_cool", rows[g])
         return dt
 

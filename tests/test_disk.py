@@ -117,7 +117,7 @@ def test_the_corona_follows_its_beta_profile_in_hydrostatic_equilibrium():
     """A hot corona (corona_mass > 0): its mass in shells follows the beta model (4 sigma per
     shell), and its pressure P = (gamma - 1) rho u falls between two radii by ∫ rho G M(<r)/r^2
     dr, M(<r) counted from all the particles plus the static halo (2 % outside the disk)."""
-    p = _params(n_gas=2000, n_disk=2000, n_bulge=200, corona_mass=0.5)
+    p = _params(n_gas=2000, n_disk=2000, n_bulge=200, corona_mass=3.0)   # its own gravity: ~10 %
     halo = _halo(p)
     gam = 5.0 / 3.0
     parts = make_disk(p, {"dim": 3, "box": BOX, "seed": 5, "gamma": gam, "potential": halo})

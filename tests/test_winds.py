@@ -76,7 +76,9 @@ def test_decoupled_winds_keep_their_speed_and_recouple_after_their_free_travel(t
     once; median 2 %) and is within its
     free-travel time; every particle launched longer ago is coupled again and slower; the
     launched mass is eta times the stars' mass (3 Poisson sigma), and energy.csv's winds column
-    is the kinetic energy of the launches (+- the gas's own motions)."""
+    is the kinetic energy of the launches (+- the gas's own motions).  The decoupled cool fast
+    (launched from the effective EOS) but feel no hydro work: their steps are not held to 0.1
+    t_cool."""
     out, arrays, meta, sf = _wind_box(tmp_path, ["winds.free_travel_length=1.0"])
     t = meta["integrator"]["t"]
     until = arrays["extra/wind_until"]
@@ -102,6 +104,8 @@ def test_decoupled_winds_keep_their_speed_and_recouple_after_their_free_travel(t
     n_launch = int(arrays["module/winds/launched"][0])
     assert e["sources_winds"][-1] == pytest.approx(0.5 * v_w ** 2 * w, rel=0.05)
     assert n_launch >= np.sum(launched)                        # (some were launched again)
+    dt = 0.001 / 2.0 ** arrays["particles/time_bin"][off]      # dt_max / 2^bin
+    assert np.any(dt > 0.5 * arrays["extra/t_cool"][off])      # the cooling time: no limit
 
 
 def test_winds_recouple_below_the_density_limit(tmp_path):
