@@ -355,6 +355,18 @@ def write_run_snapshot(path, s: Setup, integ: Integrator, extra_header=None) -> 
                    module_fields=module_fields(s))
 
 
+def make_gravity(s: Setup, pm_mesh=0):
+    """The run's self-gravity (galsph.gravity.Gravity; None when [gravity] on = false), with
+    pm_mesh cells per side of the PM mesh in a periodic box."""
+    g = s.config.gravity
+    if not g["on"]:
+        return None
+    from .gravity import Gravity
+    return Gravity(grav_const(s), g["opening"], g["theta"], g["err_tol_force"],
+                   dict(g["softening"]), box_size=float(s.period[0]), pm_mesh=pm_mesh,
+                   max_physical=dict(g["max_physical_softening"]))
+
+
 def make_integrator(s: Setup, gravity=None) -> Integrator:
     """The integrator of a validated set-up (`galsph run`, `galsph ics`, bench/): its scheme,
     timestep settings, gravity (built by the caller: it needs the run's PM mesh), physics
@@ -526,14 +538,7 @@ class Run:
         return grav_const(self.setup)
 
     def gravity(self):
-        g = self.setup.config.gravity
-        if not g["on"]:
-            return None
-        from .gravity import Gravity
-        L = float(self.setup.period[0])
-        return Gravity(self.grav_const(), g["opening"], g["theta"], g["err_tol_force"],
-                       dict(g["softening"]), box_size=L, pm_mesh=self.pm_mesh,
-                       max_physical=dict(g["max_physical_softening"]))
+        return make_gravity(self.setup, self.pm_mesh)
 
     def say(self, msg):
         self.log.write(f"[{wallclock.strftime('%H:%M:%S')}] {msg}\n")
