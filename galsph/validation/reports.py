@@ -22,6 +22,22 @@ from .plots import (COLOURS, blob_plot, disk_plot, gresho_plot, kh_growth_plot, 
 SCHEME_LABEL = {"pressure-entropy": "P-SPH", "density-entropy": "density SPH"}
 
 
+def run_schemes(rundir, sets, schemes=("pressure", "density")):
+    """`galsph run RUNDIR` once per hydro scheme, into output_<scheme>/, with the `--set`
+    arguments `sets` passed on (the `--run` of the analyse.py scripts)."""
+    import subprocess
+    for s in schemes:
+        subprocess.run(["galsph", "run", str(rundir), "--overwrite", "--quiet", "--set",
+                        f"hydro.scheme={s}-entropy", "--set", f"output.directory=output_{s}",
+                        *sets], check=True)
+
+
+def run_if_asked(rundir, argv):
+    """`run_schemes` with the other arguments passed on when argv holds `--run`."""
+    if "--run" in argv:
+        run_schemes(rundir, [a for a in argv if a != "--run"])
+
+
 def _outputs(rundir):
     """{scheme label: output directory} of every output*/ directory with snapshots."""
     out = {}

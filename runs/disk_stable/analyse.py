@@ -3,9 +3,10 @@
 `--run` runs both schemes into output_pressure/ and output_density/ (`--set KEY=VALUE` passes
 on).  For each, from the snapshots:
   - Sigma(R) of the gas and of the stellar disk in annuli of 0.5 kpc inside 3 R_d: the largest
-    change from t = 0 to the last snapshot, relative, with the Poisson error of the annuli;
+    change from t = 0 to the last snapshot, relative, for 1.5 < R < 3 R_d and for the inner
+    0.5 < R < 1.5 kpc, with the Poisson error of the annuli;
   - the rotation curve, the mass-weighted mean v_phi of the gas in the same annuli: the largest
-    relative change;
+    relative change outside 1 kpc;
   - Toomre Q(R) of gas (c_s kappa/(pi G Sigma_g)) and stars (sigma_R kappa/(3.36 G Sigma_*)) at
     the start and the end, kappa^2 = R d(Omega^2)/dR + 4 Omega^2 from the gas's rotation curve;
   - the angular momentum L_z(t) of the gas and of all particles (the static halo is spherical:
@@ -13,7 +14,6 @@ on).  For each, from the snapshots:
     relaxation);
 and writes disk_stable.png and disk_stable.md.
 """
-import subprocess
 import sys
 from pathlib import Path
 
@@ -21,18 +21,14 @@ import h5py
 import numpy as np
 
 from galsph import analysis, units
+from galsph.validation.plots import pyplot
+from galsph.validation.reports import run_if_asked
 
 HERE = Path(__file__).resolve().parent
 SCHEMES = ("pressure", "density")
 EDGES = np.arange(0.0, 3 * 3.432 + 1e-9, 0.5)
 R_D = 3.432
-
-
-def run_all(sets):
-    for s in SCHEMES:
-        subprocess.run(["galsph", "run", str(HERE), "--overwrite", "--quiet", "--set",
-                        f"hydro.scheme={s}-entropy", "--set", f"output.directory=output_{s}",
-                        *sets], check=True)
+RC = 0.5 * (EDGES[1:] + EDGES[:-1])
 
 
 def read(path):
@@ -93,13 +89,14 @@ def measure(out):
     for c in ("gas", "stars"):
         S0, v0, _, n0 = rings(s0[c])
         S1, v1, _, n1 = rings(s1[c])
-        ok = n0 > 0
-        rel = np.abs(S1[ok] / S0[ok] - 1)
-        res[f"dSigma_{c}"] = float(rel[1:].max())        # the first ring: 0.5 kpc
-        res[f"noise_{c}"] = float(np.max(np.sqrt(1 / n0[ok][1:] + 1 / n1[ok][1:])))
+        rel = np.abs(S1 / np.maximum(S0, 1e-300) - 1)
+        noise = np.sqrt(1 / np.maximum(n0, 1) + 1 / np.maximum(n1, 1))
+        for part, sel in (("outer", RC > 1.5), ("inner", (RC > 0.5) & (RC < 1.5))):
+            res[f"dSigma_{c}_{part}"] = float(rel[sel].max())
+            res[f"noise_{c}_{part}"] = float(noise[sel].max())
         res[f"Sigma_{c}"] = (S0, S1)
         if c == "gas":
-            res["dv_gas"] = float(np.max(np.abs(v1[1:] / v0[1:] - 1)))
+            res["dv_gas"] = float(np.max(np.abs(v1[RC > 1] / v0[RC > 1] - 1)))
             res["vphi"] = (v0, v1)
     L, Ltot, zmed, times = [], [], [], []
     for _, p in snaps:
@@ -120,16 +117,12 @@ def measure(out):
 
 
 def main():
-    args = sys.argv[1:]
-    if "--run" in args:
-        args.remove("--run")
-        run_all(args)
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    run_if_asked(HERE, sys.argv[1:])
+    plt = pyplot()
     fig, ax = plt.subplots(1, 4, figsize=(19, 4.6))
     Rc = 0.5 * (EDGES[1:] + EDGES[:-1])
-    table = ["| scheme | t (Gyr) | max ΔΣ_gas/Σ (noise) | max ΔΣ_*/Σ (noise) | max Δv_φ/v_φ gas | "
+    table = ["| scheme | t (Gyr) | max \\|ΔΣ/Σ\\| gas, stars for 1.5 < R < 3 R_d (noise) | "
+             "... for 0.5 < R < 1.5 kpc | max \\|Δv_φ/v_φ\\| gas, R > 1 kpc | "
              "max ΔL_z/L_z gas, all | median \\|z\\| gas, start → end (kpc) | "
              "min Q_gas, Q_* for 1.5 < R < 3 R_d (start → end) |",
              "|---|---|---|---|---|---|---|---|"]
@@ -140,8 +133,10 @@ def main():
             continue
         r = measure(out)
         inner = (Rc > 1.5) & (Rc < 3 * R_D)
-        table.append(f"| {s}-entropy | {r['t_Gyr']:.3f} | {r['dSigma_gas']:.3f} "
-                     f"({r['noise_gas']:.3f}) | {r['dSigma_stars']:.3f} ({r['noise_stars']:.3f}) | "
+        table.append(f"| {s}-entropy | {r['t_Gyr']:.3f} | "
+                     + " | ".join(f"{r[f'dSigma_gas_{p}']:.3f}, {r[f'dSigma_stars_{p}']:.3f} "
+                                  f"({r[f'noise_gas_{p}']:.3f})" for p in ("outer", "inner"))
+                     + " | "
                      f"{r['dv_gas']:.3f} | {r['dL']:.1e}, {r['dLtot']:.1e} | {r['zmed'][0]:.3f} → "
                      f"{r['zmed'][-1]:.3f} | {np.nanmin(r['Q0'][1][inner]):.2f} → "
                      f"{np.nanmin(r['Q1'][1][inner]):.2f}, {np.nanmin(r['Q0'][2][inner]):.2f} → "

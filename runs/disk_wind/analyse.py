@@ -19,7 +19,6 @@ hydro.scheme=... --set output.directory=...`).  For each scheme, from the snapsh
 and writes disk_wind.png (SFR, KS, fluxes, contact scatter), disk_wind_maps.png (face-on and
 edge-on gas density and temperature, 100 kpc, both schemes at the same times) and disk_wind.md.
 """
-import subprocess
 import sys
 from pathlib import Path
 
@@ -28,6 +27,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from galsph import analysis, units
+from galsph.validation.plots import pyplot
+from galsph.validation.reports import run_if_asked
 
 HERE = Path(__file__).resolve().parent
 SCHEMES = ("pressure", "density")
@@ -38,13 +39,6 @@ LATE = 100.0                                                # Myr: the settled s
 LAG = 10.0 / (V_WIND * 1.0227e-3)                           # Myr to 10 kpc (1 km/s = 1.0227e-3 kpc/Myr)
 MSUN_PC2 = 3.0856775814913673e18 ** 2 / 1.98841e33          # g/cm² -> M☉/pc²
 X_H = 0.76
-
-
-def run_all(sets):
-    for s in SCHEMES:
-        subprocess.run(["galsph", "run", str(HERE), "--overwrite", "--quiet", "--set",
-                        f"hydro.scheme={s}-entropy", "--set", f"output.directory=output_{s}",
-                        *sets], check=True)
 
 
 def contact_scatter(path, k=32, r_max=20.0):
@@ -119,8 +113,8 @@ def measure(out):
 
 
 def maps(figure_times):
-    import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
+    plt = pyplot()
     rows = [(s, f) for s in SCHEMES for f in ("density", "temperature")]
     fig, ax = plt.subplots(len(rows), 2 * len(figure_times), figsize=(4.0 * 2 * len(figure_times),
                                                                        4.0 * len(rows)))
@@ -150,13 +144,8 @@ def maps(figure_times):
 
 
 def main():
-    args = sys.argv[1:]
-    if "--run" in args:
-        args.remove("--run")
-        run_all(args)
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    run_if_asked(HERE, sys.argv[1:])
+    plt = pyplot()
     fig, ax = plt.subplots(1, 4, figsize=(19, 4.6))
     table = ["| scheme | t (Myr) | SFR, last 100 Myr (M☉/yr) | KS slope (Kennicutt 1.4) | "
              "Σ_SFR / Kennicutt (median) | flux(10 kpc) / η SFR(t − 20 Myr) | "
