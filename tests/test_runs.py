@@ -217,3 +217,32 @@ def test_plummer_sphere_of_collisionless_particles_stays_in_equilibrium(tmp_path
     e = _energy(run / "output")
     assert np.max(np.abs(e["total"] / e["total"][0] - 1)) < 5e-3
     assert e["total"][0] == pytest.approx(-3 * np.pi / 64, rel=0.03)   # Plummer: -3 pi G M^2/(64 a)
+
+
+def test_disk_wind_end_to_end(tmp_path):
+    """runs/disk_wind at 2,000 + 2,000 + 200 particles and a 2e8 Msun corona, P-SPH, for 29 Myr:
+    it forms stars and launches winds, cooling takes energy out, mass is conserved, total
+    energy - sources stays within 2e-3 of the initial kinetic energy (measured 4e-4), and
+    analyse.py writes its table (an SFR above 0.5 Msun/yr) and figures."""
+    import h5py
+    run = _copy("disk_wind", tmp_path)
+    _run(run, "ics.n_gas=2000", "ics.n_disk=2000", "ics.n_bulge=200", "ics.corona_mass=0.02",
+         "simulation.t_end=0.03", "output.interval=0.005", "output.directory=output_pressure")
+    out = run / "output_pressure"
+    snaps = sorted(out.glob("snapshot_*.hdf5"))
+    mass = []
+    for p in (snaps[0], snaps[-1]):
+        with h5py.File(p) as f:
+            mass.append(sum(float(np.sum(f[k]["Masses"][...])) for k in f if k.startswith("PartType")))
+            n_stars = f["Header"].attrs["NumPart_ThisFile"][4]
+    assert mass[1] == pytest.approx(mass[0], rel=1e-12) and n_stars > 20
+    e = _energy(out)
+    drift = e["total"] - e["sources"]
+    assert np.max(np.abs(drift - drift[0])) < 2e-3 * e["kinetic"][0]
+    assert e["sources_winds"][-1] > 0 and e["sources_cooling"][-1] < 0
+    res = subprocess.run([sys.executable, str(run / "analyse.py")], capture_output=True,
+                         text=True, timeout=900)
+    assert res.returncode == 0, res.stderr
+    row = [r for r in (run / "disk_wind.md").read_text().splitlines() if "pressure-entropy" in r]
+    assert len(row) == 1 and float(row[0].split("|")[3]) > 0.5, row      # SFR, Msun/yr
+    assert (run / "disk_wind.png").exists() and (run / "disk_wind_maps.png").exists()

@@ -16,6 +16,8 @@ hydro.scheme=... --set output.directory=...`).  For each scheme, from the snapsh
     contacts) and < 2 (smooth gas), within 20 kpc of the centre, over the snapshots of the last
     100 Myr; and the mass fraction of the wind material
     (metal-enriched gas at 5 < |z| < 20 kpc) hotter than 10^5.5 K;
+  - energy: max |Δ(total − sources)| over the run, and the energy the winds put in and cooling
+    took out, over the initial kinetic energy K₀;
 and writes disk_wind.png (SFR, KS, fluxes, contact scatter), disk_wind_maps.png (face-on and
 edge-on gas density and temperature, 100 kpc, both schemes at the same times) and disk_wind.md.
 """
@@ -106,6 +108,11 @@ def measure(out):
     out10 = res["flux"][10.0][:, 0]
     res["loading"] = float(np.mean(out10[late]) / np.mean(expect[late])) if \
         np.mean(expect[late]) > 0 else np.nan
+    e = np.genfromtxt(out / "energy.csv", delimiter=",", names=True)
+    r = e["total"] - e["sources"]
+    res["energy"] = float(np.max(np.abs(r - r[0])) / e["kinetic"][0])
+    res["e_winds"], res["e_cooling"] = (float(e[c][-1] / e["kinetic"][0]) for c in
+                                        ("sources_winds", "sources_cooling"))
     cs = np.array([contact_scatter(p) for (_, p), ok in zip(snaps, late) if ok])
     res["sigma_contact"], res["sigma_rest"] = float(cs[:, 0].mean()), float(cs[:, 1].mean())
     res["f_hot_wind"], res["n_contact"] = float(np.nanmean(cs[:, 2])), int(cs[:, 3].mean())
@@ -149,8 +156,9 @@ def main():
     fig, ax = plt.subplots(1, 4, figsize=(19, 4.6))
     table = ["| scheme | t (Myr) | SFR, last 100 Myr (M☉/yr) | KS slope (Kennicutt 1.4) | "
              "Σ_SFR / Kennicutt (median) | flux(10 kpc) / η SFR(t − 20 Myr) | "
-             "rms Δln P: contacts, smooth gas | hot wind fraction (> 10^5.5 K) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "rms Δln P: contacts, smooth gas | hot wind fraction (> 10^5.5 K) | "
+             "max \\|Δ(E − sources)\\|, winds' and cooling's E (/ K₀) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     results = {}
     for s, col in zip(SCHEMES, ("C0", "C3")):
         out = HERE / f"output_{s}"
@@ -161,7 +169,8 @@ def main():
         table.append(f"| {s}-entropy | {r['t_end']:.0f} | {r['sfr_late']:.2f} | "
                      f"{r['ks_slope']:.2f} | {r['ks_ratio']:.2f} | {r['loading']:.2f} | "
                      f"{r['sigma_contact']:.3f}, {r['sigma_rest']:.3f} "
-                     f"({r['n_contact']} contact particles) | {r['f_hot_wind']:.2f} |")
+                     f"({r['n_contact']} contact particles) | {r['f_hot_wind']:.2f} | "
+                     f"{r['energy']:.1e}, {r['e_winds']:.3f}, {r['e_cooling']:.3f} |")
         tc, sfr = r["sfr_t"]
         ax[0].step(tc, sfr, where="mid", color=col, label=f"{s}-entropy")
         Sg, Ss = r["ks"]
