@@ -123,8 +123,8 @@ def maps(figure_times):
     from matplotlib.colors import LogNorm
     plt = pyplot()
     rows = [(s, f) for s in SCHEMES for f in ("density", "temperature")]
-    fig, ax = plt.subplots(len(rows), 2 * len(figure_times), figsize=(4.0 * 2 * len(figure_times),
-                                                                       4.0 * len(rows)))
+    fig, ax = plt.subplots(len(rows), 2 * len(figure_times), layout="constrained",
+                           figsize=(4.0 * 2 * len(figure_times) + 1.0, 4.0 * len(rows)))
     for j, t_want in enumerate(figure_times):
         for s in SCHEMES:
             snaps = analysis.snapshots(HERE / f"output_{s}")
@@ -143,10 +143,9 @@ def maps(figure_times):
                     a.set_title(f"{s}-entropy, {view}-on, {f}, t = {t * MYR:.0f} Myr", fontsize=8)
                     a.set_xticks([-40, 0, 40])
                     a.set_yticks([-40, 0, 40])
-                    if j == len(figure_times) - 1 and k == 1:
-                        fig.colorbar(im, ax=a, fraction=0.046,
-                                     label="Σ (M☉/pc²)" if f == "density" else "T (K)")
-    fig.tight_layout()
+                if j == len(figure_times) - 1:          # one colour bar per row
+                    fig.colorbar(im, ax=ax[i, :], fraction=0.02, pad=0.01,
+                                 label="Σ (M☉/pc²)" if f == "density" else "T (K)")
     fig.savefig(HERE / "disk_wind_maps.png", dpi=90)
 
 
