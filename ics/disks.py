@@ -147,8 +147,8 @@ def _corona(params, m, M_in, r_grid, G, gamma, rng, rho_disk):
     included): P(r) = ∫_r^inf rho G M(<r')/r'^2 dr' (the profile continued past its edge, which
     then expands into vacuum), u = P/((gamma - 1) rho).  Particles of the gas disk's mass m, drawn
     only where the corona is denser than the gas disk's rho_disk(R, z): (positions about the
-    centre, u, M_corona(<r) on r_grid)."""
-    rc, r_max, M_c = params["corona_core_radius"], params["corona_radius"], params["corona_mass"]
+    centre, their densities rho, u, M_corona(<r) on r_grid)."""
+    r_max, M_c = params["corona_radius"], params["corona_mass"]
     shape = _beta_density(r_grid, params)
     dM = 4 * np.pi * r_grid ** 2 * shape
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (dM[1:] + dM[:-1]) * np.diff(r_grid))])
@@ -161,7 +161,7 @@ def _corona(params, m, M_in, r_grid, G, gamma, rng, rho_disk):
     y = rho0 * shape * G * (M_in(r_grid) + M_corona) / r_grid ** 2    # M_in without the corona yet
     P = np.concatenate([np.cumsum((0.5 * (y[1:] + y[:-1]) * np.diff(r_grid))[::-1])[::-1], [0.0]])
     u = np.interp(r[keep], r_grid, P / (rho0 * shape)) / (gamma - 1.0)
-    return x[keep], u, M_corona
+    return x[keep], rho0 * _beta_density(r[keep], params), u, M_corona
 
 
 class _Field:
@@ -277,11 +277,11 @@ def make_disk(params, ctx) -> Particles:
                 + disks + np.interp(r, r_grid, M_corona))
 
     n_disk_gas = len(gas)
-    corona, u_corona = np.zeros((0, 3)), np.zeros(0)
+    corona, rho_corona, u_corona = np.zeros((0, 3)), np.zeros(0), np.zeros(0)
     if params["corona_mass"] > 0:
         rho_g0 = (Mg / (2 * np.pi * Rg ** 2) * np.exp(-R_grid / Rg))[:, None] * shape / (
             2.0 * np.trapezoid(shape, z_grid, axis=1))[:, None]
-        corona, u_corona, M_corona[:] = _corona(
+        corona, rho_corona, u_corona, M_corona[:] = _corona(
             params, m["gas"], M_in, r_grid, G, gam, rng,
             lambda R, z: np.where(R < cut * Rg, fld.at(rho_g0, R, z), 0.0))
         gas = np.concatenate([gas, corona])
@@ -347,9 +347,8 @@ def make_disk(params, ctx) -> Particles:
     pos = pos + 0.5 * np.asarray(ctx["box"], dtype=np.float64)
     H = np.full(len(pos), 0.0)
     H[:len(gas)] = 2.0 * z0
-    if len(corona):                     # the corona's own spacing, (n_ngb m/(4/3 pi rho))^(1/3)
-        rho_c = _beta_density(np.linalg.norm(corona, axis=1), params)
-        H[n_disk_gas:len(gas)] = (3 * ctx.get("n_ngb", 48) * m["gas"] / (4 * np.pi * rho_c)) ** (1 / 3)
+    if len(corona):
+        H[n_disk_gas:len(gas)] = support_radius(rho_corona / m["gas"], ctx["n_ngb"], 3)
     parts = Particles.gas(pos, vel, mass, h=H)
     parts.ptype[:] = ptype
     u = np.where(ptype == 0, c2 / (gam - 1.0), 0.0)

@@ -278,6 +278,9 @@ MUTANTS = {
         "ics/disks.py", "(M_in(r_grid) + M_corona)", "(M_in(r_grid) + 0.0 * M_corona)", (D,)),
     "corona: beta exponent -beta/2": Mutant(
         "ics/disks.py", "** (-1.5 * params[\"corona_beta\"])", "** (-0.5 * params[\"corona_beta\"])", (D,)),
+    "corona: starting H from the profile's shape, not its density": Mutant(
+        "ics/disks.py", "rho0 * _beta_density(r[keep], params), u", "_beta_density(r[keep], params), u",
+        (D,)),
     "cooling: decoupled winds held to the cooling timestep": Mutant(
         "physics/cooling.py", "self._gas(ctx, rows)) & ~ctx.decoupled(rows)", "self._gas(ctx, rows))",
         (W,)),

@@ -3,6 +3,7 @@ halo, its components' masses and surface densities, and the gas on circular orbi
 potential an independent direct sum gives."""
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from galsph import units
 from galsph.gravity import direct_sum
@@ -116,17 +117,23 @@ def test_a_live_halo_and_the_bulge_are_in_virial_equilibrium():
 def test_the_corona_follows_its_beta_profile_in_hydrostatic_equilibrium():
     """A hot corona (corona_mass > 0): its mass in shells follows the beta model (4 sigma per
     shell), and its pressure P = (gamma - 1) rho u falls between two radii by ∫ rho G M(<r)/r^2
-    dr, M(<r) counted from all the particles plus the static halo (2 % outside the disk)."""
+    dr, M(<r) counted from all the particles plus the static halo (2 % outside the disk); its
+    starting smoothing lengths hold about N_ngb neighbours."""
     p = _params(n_gas=2000, n_disk=2000, n_bulge=200, corona_mass=3.0)   # its own gravity: ~10 %
     halo = _halo(p)
     gam = 5.0 / 3.0
-    parts = make_disk(p, {"dim": 3, "box": BOX, "seed": 5, "gamma": gam, "potential": halo})
+    parts = make_disk(p, {"dim": 3, "box": BOX, "seed": 5, "gamma": gam, "potential": halo,
+                          "n_ngb": 48})
     m_gas = p["gas_mass"] / p["n_gas"]
     c = parts.ptype == 0
     c[np.flatnonzero(c)[:p["n_gas"]]] = False                      # the corona's rows
     r = np.linalg.norm(parts.pos[c] - 0.5 * BOX, axis=1)
     assert c.sum() == pytest.approx(p["corona_mass"] / m_gas, rel=0.02)   # little lies in the disk
     assert r.max() <= p["corona_radius"] and np.all(parts.mass[c] == m_gas)
+    far = np.flatnonzero(c)[(r > 15.0) & (r < 60.0)]     # starting H: ~N_ngb gas neighbours
+    ngb = cKDTree(parts.pos[parts.ptype == 0]).query_ball_point(parts.pos[far], parts.h[far],
+                                                                 return_length=True)
+    assert 0.7 * 48 < np.median(ngb) < 1.4 * 48, np.median(ngb)
     rc, beta = p["corona_core_radius"], p["corona_beta"]
     grid = np.linspace(0, p["corona_radius"], 20001)
     cum = np.concatenate([[0], np.cumsum(4 * np.pi * grid[1:] ** 2 * (1 + (grid[1:] / rc) ** 2)
