@@ -5,11 +5,11 @@ around them, on a real run directory.
 
 Default: runs/kh_contrast10 at --set ics.resolution=128 (90,002 particles, 2D, P-SPH, quintic),
 which has most gas in one bin and its contact layer two bins below: a mix of all-active and
-~5 %-active steps.  `python bench/steps.py runs/disk_wind --t-end 0.002` times the disk with
-cooling, star formation and winds.  The ICs and the integrator are built as `galsph run` builds
-them (config, [time] settings, entropy floor, gravity, physics modules); the first forces and one
-step (compiling or loading the kernels) are excluded, then the run advances to --t-end with an
-energy row every --energy-every steps as `galsph run` writes them.  Reported: steps, wall time
+~5 %-active steps.  `python bench/steps.py runs/disk_wind --t-end 0.01 --energy-every 10`
+times the disk with cooling, star formation and winds.  The ICs and the integrator are built
+as `galsph run` builds them (config, [time] settings, entropy floor, gravity, physics modules);
+the first forces and one step (compiling or loading the kernels) are excluded, then the run
+advances to --t-end with an energy row every --energy-every steps as `galsph run` writes them.  Reported: steps, wall time
 per step, the exclusive time (a part called inside another counts only in itself) of the
 density and force passes, gravity, each module's timestep, rates and events hooks, the
 application of the events (spawns, re-sorting, the neighbours' refresh), the energies and the
@@ -58,7 +58,6 @@ class Timers:
 def main():
     from galsph import run as R
     from galsph.cli import _overrides
-    from galsph.gravity import periodic_mesh
     ap = argparse.ArgumentParser()
     ap.add_argument("rundir", nargs="?", default=str(ROOT / "runs" / "kh_contrast10"))
     ap.add_argument("--set", action="append", default=None)
@@ -68,10 +67,8 @@ def main():
     sets = a.set if a.set is not None else (["ics.resolution=128"]
                                             if a.rundir.endswith("kh_contrast10") else [])
     s = R.prepare(Path(a.rundir), _overrides(sets))
-    g = s.config.gravity
-    mesh = (g["pm_mesh"] or periodic_mesh(s.parts.n)) if g["on"] and s.period[0] > 0 else 0
-    t0 = s.config.simulation["t_begin"]
-    it = R.make_integrator(s, R.make_gravity(s, mesh))
+    t0, n_start = s.config.simulation["t_begin"], s.parts.n
+    it = R.make_integrator(s, R.make_gravity(s, R.pm_mesh(s)))
     clock = Timers()
     clock.wrap(it.hydro, "density", "density pass")
     clock.wrap(it.hydro, "force", "force pass")
@@ -96,10 +93,10 @@ def main():
     steps, updates = it.step_count - n0, it.updates - u0
     hyd = clock.spent["density pass"] + clock.spent["force pass"]
     import numba
-    print(f"{a.rundir} {' '.join(sets)}: N = {s.parts.n}, numba {numba.__version__} with "
-          f"{numba.get_num_threads()} threads")
+    print(f"{a.rundir} {' '.join(sets)}: N = {n_start} at the start, {s.parts.n} at the end, "
+          f"numba {numba.__version__} with {numba.get_num_threads()} threads")
     print(f"{steps} steps to t = {it.t:g}: {1e3 * wall / steps:.1f} ms per step, "
-          f"{updates / steps / s.parts.n:.1%} of the particles active per step on average")
+          f"{updates / steps / s.parts.n:.1%} of the end's particles active per step on average")
     for label, t in clock.spent.items():
         print(f"  {label:28s} {t:8.2f} s  {t / wall:6.1%}")
     rest = wall - sum(clock.spent.values())

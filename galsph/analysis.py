@@ -342,12 +342,13 @@ def projection(snapshot, out=None, axis="z", width=None, fields=(("gas", "densit
     return plots
 
 
-def phase_diagram(snapshot, x_bins=np.linspace(-1.5, 3.5, 51), y_bins=None,
-                  mean_molecular_weight=None, density="overdensity"):
+def phase_diagram(snapshot, x_bins=None, y_bins=None, mean_molecular_weight=None,
+                  density="overdensity"):
     """The gas's mass in bins of log10(ρ/ρ̄_gas) (density = "overdensity", ρ̄ over the box) or
     log10(n_H/cm⁻³) (density = "n_H", X = 0.76) and log10(T/K) from yt's fields (T as `load`
-    gives it): (x edges, y edges, mass fraction per bin), and the per-particle (x, log T, mass)
-    it was binned from."""
+    gives it): (x edges, y edges, fraction of all the gas's mass per bin), and the per-particle
+    (x, log T, mass) it was binned from.  Default edges: 50 bins from -1.5 to 3.5 in log
+    overdensity; in n_H and in T, 50 bins over whole decades spanning the gas."""
     ad = load(snapshot, mean_molecular_weight).all_data()
     rho = ad["gas", "density"].to("g/cm**3").d
     m = ad["gas", "mass"].to("g").d
@@ -359,8 +360,11 @@ def phase_diagram(snapshot, x_bins=np.linspace(-1.5, 3.5, 51), y_bins=None,
     else:
         raise ValueError(f'density = {density!r}: "overdensity" or "n_H"')
     y = np.log10(T)
+    span = lambda v: np.linspace(np.floor(v.min()), max(np.ceil(v.max()), np.floor(v.min()) + 1), 51)
+    if x_bins is None:
+        x_bins = np.linspace(-1.5, 3.5, 51) if density == "overdensity" else span(x)
     if y_bins is None:
-        y_bins = np.linspace(np.floor(y.min()), np.ceil(y.max()), 51)
+        y_bins = span(y)
     H, xe, ye = np.histogram2d(x, y, bins=(x_bins, y_bins), weights=m / m.sum())
     return xe, ye, H, (x, y, m)
 

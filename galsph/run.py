@@ -355,6 +355,16 @@ def write_run_snapshot(path, s: Setup, integ: Integrator, extra_header=None) -> 
                    module_fields=module_fields(s))
 
 
+def pm_mesh(s: Setup, n=None) -> int:
+    """TreePM mesh cells per side: [gravity] pm_mesh, or (0) the power of two >= n^(1/3) (n: the
+    particles at the start, default the setup's); 0 without periodic gravity."""
+    g = s.config.gravity
+    if not (g["on"] and s.period[0] > 0):
+        return 0
+    from .gravity import periodic_mesh
+    return g["pm_mesh"] or periodic_mesh(s.parts.n if n is None else n)
+
+
 def make_gravity(s: Setup, pm_mesh=0):
     """The run's self-gravity (galsph.gravity.Gravity; None when [gravity] on = false), with
     pm_mesh cells per side of the PM mesh in a periodic box."""
@@ -520,19 +530,13 @@ class Run:
         return out
 
     def _pm_mesh(self) -> int:
-        """TreePM mesh cells per side, fixed for the run (and kept in its checkpoints): [gravity]
-        pm_mesh, or (0) the power of two >= N^(1/3) of the particles at the start (on a restart,
-        the checkpoint's); 0 without periodic gravity."""
-        g = self.setup.config.gravity
-        if not (g["on"] and self.setup.period[0] > 0):
-            return 0
-        if g["pm_mesh"]:
-            return g["pm_mesh"]
-        from .gravity import periodic_mesh
-        if self.restart:
-            arrays, meta = self.ckpt_loaded[1:]
-            return meta.get("pm_mesh") or periodic_mesh(len(arrays["particles/ids"]))
-        return periodic_mesh(self.setup.parts.n)
+        """TreePM mesh cells per side, fixed for the run and kept in its checkpoints (on a
+        restart, the checkpoint's): pm_mesh(setup)."""
+        if not self.restart:
+            return pm_mesh(self.setup)
+        arrays, meta = self.ckpt_loaded[1:]
+        mesh = pm_mesh(self.setup, len(arrays["particles/ids"]))
+        return (meta.get("pm_mesh") or mesh) if mesh else 0
 
     def grav_const(self) -> float:
         return grav_const(self.setup)

@@ -569,8 +569,9 @@ class Cooling(Module):
 
     def timestep(self, ctx, rows):
         """dt <= timestep_factor u / |du/dt| for the gas rows, but for decoupled ones (winds):
-        no hydro work enters their energy, so the implicit solve over any step is their exact
-        cooling (a wind launched from the dense ISM has t_cool ~ 100 yr)."""
+        no hydro work enters their energy, so cooling is alone in it and the L-stable solve
+        takes it over any step without overshoot; the limit only keeps cooling in step with
+        the hydro rates (a wind launched from the dense ISM has t_cool ~ 100 yr)."""
         if self.timestep_factor <= 0:
             return None
         dt = np.full(len(rows), np.inf)

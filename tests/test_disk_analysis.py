@@ -10,7 +10,7 @@ from galsph import analysis
 from galsph.coupling import Field
 from galsph.io.snapshot import write_snapshot
 from galsph.particles import Particles
-from galsph.units import UNIT_MASS_CGS, UNIT_TIME_CGS
+from galsph.units import UNIT_DENSITY_CGS, UNIT_MASS_CGS, UNIT_TIME_CGS
 
 C, GAMMA = 100.0, 5.0 / 3.0
 M_GAS, M_STAR = 1e-5, 2e-5                  # code masses (1e10 Msun)
@@ -155,6 +155,17 @@ def test_face_on_and_edge_on_maps(snapshot):
     assert mean(face.sum(axis=1)) == pytest.approx(0.0, abs=0.3)     # rows: y
     assert mean(edge[np.abs(z - 5.0) < 2].sum(axis=0)) == pytest.approx(-10.0, abs=0.3)
     assert mean(edge[:, np.abs(z + 10.0) < 10].sum(axis=1)) == pytest.approx(5.0, abs=0.3)
+
+
+def test_phase_diagram_in_n_H(snapshot):
+    """density = "n_H": every gas particle at log10(X rho/m_p) and T_GAS, all the mass in the
+    default bins."""
+    xe, ye, H, (x, y, m) = analysis.phase_diagram(snapshot, density="n_H")
+    n_H = 0.76 * 1e-3 * UNIT_DENSITY_CGS / 1.67262192e-24
+    np.testing.assert_allclose(x, np.log10(n_H), atol=1e-6)
+    np.testing.assert_allclose(y, np.log10(T_GAS), atol=5e-3)
+    assert len(x) == sum(N_GAS) + 350 and H.sum() == pytest.approx(1.0, rel=1e-12)
+    assert xe[0] <= x.min() and xe[-1] >= x.max()
 
 
 def test_star_formation_history_of_a_comoving_run(tmp_path):

@@ -7,6 +7,7 @@ import unyt
 
 from galsph.io import checkpoint as ckpt
 from galsph.physics.winds import directions, launch_probability, sh03_wind_speed
+from galsph.timestep import Timeline
 from test_star_formation import X, _box, _sh03, _u
 
 K_B, M_P = float(unyt.kb.in_cgs().value), float(unyt.mp.in_cgs().value)
@@ -104,7 +105,7 @@ def test_decoupled_winds_keep_their_speed_and_recouple_after_their_free_travel(t
     n_launch = int(arrays["module/winds/launched"][0])
     assert e["sources_winds"][-1] == pytest.approx(0.5 * v_w ** 2 * w, rel=0.05)
     assert n_launch >= np.sum(launched)                        # (some were launched again)
-    dt = 0.001 / 2.0 ** arrays["particles/time_bin"][off]      # dt_max / 2^bin
+    dt = Timeline(*meta["integrator"]["segment"]).dt(arrays["particles/time_bin"][off])
     assert np.any(dt > 0.5 * arrays["extra/t_cool"][off])      # the cooling time: no limit
 
 

@@ -121,7 +121,7 @@ def main():
     plt = pyplot()
     fig, ax = plt.subplots(1, 4, figsize=(19, 4.6))
     Rc = 0.5 * (EDGES[1:] + EDGES[:-1])
-    table = ["| scheme | t (Gyr) | max \\|ΔΣ/Σ\\| gas, stars for 1.5 < R < 3 R_d (noise) | "
+    table = ["| scheme | t (Gyr) | max \\|ΔΣ/Σ\\| gas, stars for 1.5 < R < 3 R_d (gas noise, 1σ) | "
              "... for 0.5 < R < 1.5 kpc | max \\|Δv_φ/v_φ\\| gas, R > 1 kpc | "
              "max ΔL_z/L_z gas, all | median \\|z\\| gas, start → end (kpc) | "
              "min Q_gas, Q_* for 1.5 < R < 3 R_d (start → end) |",
