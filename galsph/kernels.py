@@ -31,11 +31,13 @@ KAPPA = np.array([2.0, math.pi, 4.0 * math.pi / 3.0])
 
 @njit(cache=True, inline="always")
 def w_and_dw(q, kernel, dim):
-    """Dimensionless kernel shape w(q) and dw/dq for 0 <= q < 1 (unnormalised)."""
-    if q >= 1.0:
-        return 0.0, 0.0
+    """Dimensionless kernel shape w(q) and dw/dq (unnormalised; both 0 for q >= 1).
+
+    Branch-free for a given kernel (q is clamped to 1, where every shape and its slope
+    vanish), so that the pair loops calling it vectorise."""
+    q = min(q, 1.0)
     if kernel == CUBIC:
-        # branch-free: 2 (1-q)^3 - 8 (1/2-q)_+^3 equals 1 - 6q^2 + 6q^3 for q < 1/2
+        # 2 (1-q)^3 - 8 (1/2-q)_+^3 equals 1 - 6q^2 + 6q^3 for q < 1/2
         t1 = 1.0 - q
         t2 = max(0.5 - q, 0.0)
         return 2.0 * t1 * t1 * t1 - 8.0 * t2 * t2 * t2, -6.0 * t1 * t1 + 24.0 * t2 * t2

@@ -53,8 +53,8 @@ MUTANTS = {
         "galsph/hydro/density.py", "return H * dy_dH / (dim * n) / z",
         "return 0.0 * (H * dy_dH / (dim * n) / z)", (L, H)),
     "F's sign flipped in the force": Mutant(
-        "galsph/hydro/force.py", "((xj - Fi) * Qi * dWi + (xi - F[j]) * Q[j] * dWj)",
-        "((xj + Fi) * Qi * dWi + (xi + F[j]) * Q[j] * dWj)", (L, H)),
+        "galsph/hydro/force.py", "((pr[_X, t] - Fi) * Qi * dWi + (xi - pr[_F, t]) * pr[_Q, t] * dWj)",
+        "((pr[_X, t] + Fi) * Qi * dWi + (xi + pr[_F, t]) * pr[_Q, t] * dWj)", (L, H)),
     "P_bar = y^(1/gamma)": Mutant(
         "galsph/hydro/psph.py", "P[i] = y[i] ** gamma\n        c[i] = math.sqrt(gamma * P[i] / rho_bar[i])\n        F[i]",
         "P[i] = y[i] ** (1.0 / gamma)\n        c[i] = math.sqrt(gamma * P[i] / rho_bar[i])\n        F[i]", (L, H)),
@@ -65,14 +65,15 @@ MUTANTS = {
         "galsph/kernels.py", "40.0 / (7.0 * math.pi), 8.0 / math.pi]",
         "40.0 / (7.0 * math.pi), 8.16 / math.pi]", ("tests/test_kernels.py",)),
     "viscous heating halved": Mutant(
-        "galsph/hydro/force.py", "du += 0.5 * mass[j] * Pi * w * dWbar",
-        "du += 0.25 * mass[j] * Pi * w * dWbar", (L, H)),
+        "galsph/hydro/force.py", "du += 0.5 * pr[_M, t] * Pi * w_ * dWb",
+        "du += 0.25 * pr[_M, t] * Pi * w_ * dWb", (L, H)),
     "signal velocity beta 3 -> 2": Mutant(
-        "galsph/hydro/force.py", "vs = ci + c[j] - 3.0 * w", "vs = ci + c[j] - 2.0 * w", (H,)),
+        "galsph/hydro/force.py", "v = ci + pr[_C, t] - 3.0 * w_", "v = ci + pr[_C, t] - 2.0 * w_", (H,)),
     "conduction runs uphill": Mutant(
-        "galsph/hydro/force.py", "(u[i] - u[j]) * dWbar", "(u[j] - u[i]) * dWbar", (L, H)),
+        "galsph/hydro/force.py", "(ui - pr[_U, t]) * dWbar[t]", "(pr[_U, t] - ui) * dWbar[t]", (L, H)),
     "pair force not antisymmetric (Q_i twice)": Mutant(
-        "galsph/hydro/force.py", "(xi - F[j]) * Q[j] * dWj", "(xi - F[j]) * Qi * dWj", (L, H)),
+        "galsph/hydro/force.py", "(xi - pr[_F, t]) * pr[_Q, t] * dWj",
+        "(xi - pr[_F, t]) * Qi * dWj", (L, H)),
     "P-SPH entropy rate without S_k": Mutant(
         "galsph/hydro/psph.py", "dAt = du / (y ** (gamma - 1.0) / (gamma - 1.0) + S)",
         "dAt = du / (y ** (gamma - 1.0) / (gamma - 1.0))", (L, H)),
@@ -141,8 +142,8 @@ MUTANTS = {
     "decoupled: its hydro acceleration kept": Mutant(
         "galsph/hydro/__init__.py", "parts.acc[off] = 0.0", "pass", (K,)),
     "decoupled: no self term in its own density": Mutant(
-        "galsph/hydro/density.py", "lx[nl, :] = 0.0\n                            nl += 1",
-        "lx[nl, :] = 0.0", (K,)),
+        "galsph/hydro/density.py", "            lx[row, m] = 0.0\n        m += 1",
+        "            lx[row, m] = 0.0", (K,)),
     "Hernquist field with (r + a)^3": Mutant(
         "physics/potentials.py", "f = -GM / (r * (r + a) ** 2)", "f = -GM / (r * (r + a) ** 3)",
         (P,)),

@@ -30,12 +30,23 @@ NOT_CONVERGED = 1
 HIT_H_MAX = 2
 
 
+# rows of a particle's local list: r_ji = x_j - x_i, r^2, and the neighbour's m, x, v, a
+_DX, _DY, _DZ, _R2, _M, _XW, _VX, _VY, _VZ, _AX, _AY, _AZ = range(12)
+N_ROWS = 12
+
+
 @njit(cache=True, inline="always")
-def _local_list(xi, yi, zi, R, cj, cx, nc, exact, period, lj, lx, lk):
-    """Candidates within R of particle i: lj (index), lx (dx, dy, dz, r^2); grows the buffers."""
+def _local_list(i, R, cj, cx, nc, exact, period, pos, mass, x, vel, acc, with_acc, self_term,
+                lj, lx, lk):
+    """The candidates within R of particle i (and i itself if self_term): lj (index) and the
+    rows of lx (r_ji, r^2, m_j, x_j, v_j, a_j if with_acc), dense so that the sums over them
+    vectorise; grows the buffers."""
     if lj.shape[0] < nc + 1:                    # + 1: room for a self term
         lj = np.empty(nc + 1, np.int64)
-        lx = np.empty((nc + 1, 4))
+        lx = np.empty((N_ROWS, nc + 1))
+    xi = pos[i, 0]
+    yi = pos[i, 1]
+    zi = pos[i, 2]
     R2 = R * R
     m = 0
     for k in range(nc):                         # distance scan, branch-free compaction
@@ -47,10 +58,26 @@ def _local_list(xi, yi, zi, R, cj, cx, nc, exact, period, lj, lx, lk):
         k = lk[t]
         dx, dy, dz = separation(cx, k, xi, yi, zi, exact, period)
         lj[t] = cj[k]
-        lx[t, 0] = dx
-        lx[t, 1] = dy
-        lx[t, 2] = dz
-        lx[t, 3] = dx * dx + dy * dy + dz * dz
+        lx[_DX, t] = dx
+        lx[_DY, t] = dy
+        lx[_DZ, t] = dz
+        lx[_R2, t] = dx * dx + dy * dy + dz * dz
+    if self_term:               # no one's neighbour (decoupled): its sums keep the self term
+        lj[m] = i
+        for row in range(_M):
+            lx[row, m] = 0.0
+        m += 1
+    for t in range(m):
+        j = lj[t]
+        lx[_M, t] = mass[j]
+        lx[_XW, t] = x[j]
+        lx[_VX, t] = vel[j, 0]
+        lx[_VY, t] = vel[j, 1]
+        lx[_VZ, t] = vel[j, 2]
+        if with_acc:
+            lx[_AX, t] = acc[j, 0]
+            lx[_AY, t] = acc[j, 1]
+            lx[_AZ, t] = acc[j, 2]
     return lj, lx, m
 
 
@@ -60,27 +87,26 @@ def _number_sums(H, lx, m, kernel, dim, sigma):
     n = 0.0
     dn = 0.0
     hinv = 1.0 / H
-    h2 = H * H
-    for k in range(m):
-        d2 = lx[k, 3]
-        if d2 < h2:
-            q = math.sqrt(d2) * hinv
-            w, dw = w_and_dw(q, kernel, dim)
-            n += w
-            dn -= dim * w + q * dw
+    for k in range(m):                          # branch-free (W = 0 beyond H): vectorises
+        q = math.sqrt(lx[_R2, k]) * hinv
+        w, dw = w_and_dw(q, kernel, dim)
+        n += w
+        dn -= dim * w + q * dw
     hd = sigma * hinv ** dim
     return n * hd, dn * hd * hinv
 
 
 @njit(cache=True, inline="always")
-def _final_sums(i, lj, lx, m, h, vel, acc, mass, x, kernel, dim, sigma, with_acc,
+def _final_sums(i, lx, m, h, vel, acc, kernel, dim, sigma, with_acc,
                 n_out, dn_out, rho_out, y_out, dy_out, grad_out, M):
     """All density-pass sums of particle i at H = h[i] over the local list; returns (n, dn/dH)."""
     H = h[i]
-    h2 = H * H
     hinv = 1.0 / H
     norm = sigma * hinv ** dim
     dnorm = norm * hinv
+    vix = vel[i, 0]
+    viy = vel[i, 1]
+    viz = vel[i, 2]
     n = 0.0
     dn = 0.0
     rho = 0.0
@@ -89,56 +115,56 @@ def _final_sums(i, lj, lx, m, h, vel, acc, mass, x, kernel, dim, sigma, with_acc
     exx = eyy = ezz = exy = exz = eyz = 0.0
     vxx = vxy = vxz = vyx = vyy = vyz = vzx = vzy = vzz = 0.0
     axx = axy = axz = ayx = ayy = ayz = azx = azy = azz = 0.0
-    for k in range(m):
-        d2 = lx[k, 3]
-        if d2 < h2:
-            j = lj[k]
-            dx = lx[k, 0]
-            dyy = lx[k, 1]
-            dz = lx[k, 2]
-            q = math.sqrt(d2) * hinv
-            w, dw = w_and_dw(q, kernel, dim)
-            W = norm * w
-            dWdH = -dnorm * (dim * w + q * dw)
-            n += W
-            dn += dWdH
-            rho += mass[j] * W
-            y += x[j] * W
-            dy += x[j] * dWdH
-            wx = W * dx
-            wy = W * dyy
-            wz = W * dz
-            exx += wx * dx
-            eyy += wy * dyy
-            ezz += wz * dz
-            exy += wx * dyy
-            exz += wx * dz
-            eyz += wy * dz
-            du = vel[j, 0] - vel[i, 0]
-            dv = vel[j, 1] - vel[i, 1]
-            dw_ = vel[j, 2] - vel[i, 2]
-            vxx += du * wx
-            vxy += du * wy
-            vxz += du * wz
-            vyx += dv * wx
-            vyy += dv * wy
-            vyz += dv * wz
-            vzx += dw_ * wx
-            vzy += dw_ * wy
-            vzz += dw_ * wz
-            if with_acc:
-                du = acc[j, 0] - acc[i, 0]
-                dv = acc[j, 1] - acc[i, 1]
-                dw_ = acc[j, 2] - acc[i, 2]
-                axx += du * wx
-                axy += du * wy
-                axz += du * wz
-                ayx += dv * wx
-                ayy += dv * wy
-                ayz += dv * wz
-                azx += dw_ * wx
-                azy += dw_ * wy
-                azz += dw_ * wz
+    aix = acc[i, 0]
+    aiy = acc[i, 1]
+    aiz = acc[i, 2]
+    for k in range(m):                          # branch-free (W = 0 beyond H): vectorises
+        dx = lx[_DX, k]
+        dyy = lx[_DY, k]
+        dz = lx[_DZ, k]
+        q = math.sqrt(lx[_R2, k]) * hinv
+        w, dw = w_and_dw(q, kernel, dim)
+        W = norm * w
+        dWdH = -dnorm * (dim * w + q * dw)
+        n += W
+        dn += dWdH
+        rho += lx[_M, k] * W
+        y += lx[_XW, k] * W
+        dy += lx[_XW, k] * dWdH
+        wx = W * dx
+        wy = W * dyy
+        wz = W * dz
+        exx += wx * dx
+        eyy += wy * dyy
+        ezz += wz * dz
+        exy += wx * dyy
+        exz += wx * dz
+        eyz += wy * dz
+        du = lx[_VX, k] - vix
+        dv = lx[_VY, k] - viy
+        dw_ = lx[_VZ, k] - viz
+        vxx += du * wx
+        vxy += du * wy
+        vxz += du * wz
+        vyx += dv * wx
+        vyy += dv * wy
+        vyz += dv * wz
+        vzx += dw_ * wx
+        vzy += dw_ * wy
+        vzz += dw_ * wz
+        if with_acc:
+            du = lx[_AX, k] - aix
+            dv = lx[_AY, k] - aiy
+            dw_ = lx[_AZ, k] - aiz
+            axx += du * wx
+            axy += du * wy
+            axz += du * wz
+            ayx += dv * wx
+            ayy += dv * wy
+            ayz += dv * wz
+            azx += dw_ * wx
+            azy += dw_ * wy
+            azz += dw_ * wz
     n_out[i] = n
     dn_out[i] = dn
     rho_out[i] = rho
@@ -209,7 +235,7 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
         cx = np.empty((4, 512))
         lk = np.empty(512, np.int64)
         lj = np.empty(256, np.int64)
-        lx = np.empty((256, 4))
+        lx = np.empty((N_ROWS, 256))
         M = np.zeros((6, 3, 3))        # E, Bv, Ba and scratch for the gradient solve
         iters = np.zeros(m, np.int64)
         while True:
@@ -234,18 +260,14 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                         R = min(radius, 1.05 * H)
                         if lk.shape[0] < nc:
                             lk = np.empty(cj.shape[0], np.int64)
-                        lj, lx, nl = _local_list(pos[i, 0], pos[i, 1], pos[i, 2], R, cj, cx,
-                                                 nc, exact, period, lj, lx, lk)
-                        if not gas[i]:    # no one's neighbour (decoupled): its sums keep
-                            lj[nl] = i    # the self term
-                            lx[nl, :] = 0.0
-                            nl += 1
+                        lj, lx, nl = _local_list(i, R, cj, cx, nc, exact, period, pos, mass,
+                                                 x, vel, acc, with_acc, not gas[i], lj, lx, lk)
                     if iters[k] == 0:
                         # first try: all sums at once, kept if H is already converged
                         h[i] = H
-                        n, dn = _final_sums(i, lj, lx, nl, h, vel, acc, mass, x, kernel, dim,
-                                            sigma, with_acc, n_out, dn_out, rho_out, y_out,
-                                            dy_out, grad_out, M)
+                        n, dn = _final_sums(i, lx, nl, h, vel, acc, kernel, dim, sigma,
+                                            with_acc, n_out, dn_out, rho_out, y_out, dy_out,
+                                            grad_out, M)
                     else:
                         n, dn = _number_sums(H, lx, nl, kernel, dim, sigma)
                     N = kappa * H ** dim * n
@@ -286,8 +308,8 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                 if done:
                     todo[k] = False
                     if not fresh:
-                        _final_sums(i, lj, lx, nl, h, vel, acc, mass, x, kernel, dim, sigma,
-                                    with_acc, n_out, dn_out, rho_out, y_out, dy_out, grad_out, M)
+                        _final_sums(i, lx, nl, h, vel, acc, kernel, dim, sigma, with_acc,
+                                    n_out, dn_out, rho_out, y_out, dy_out, grad_out, M)
             if need == 0.0:
                 break
             radius = 1.1 * need

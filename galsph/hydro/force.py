@@ -37,6 +37,44 @@ def _sign(v):
     return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
 
 
+# columns of the per-group candidate table (a row per candidate, one copy per group) and rows of
+# the per-particle pair table (a column per pair, dense for the vectorised sums)
+_X, _F, _Q, _C, _ALPHA, _RHO, _M, _VX, _VY, _VZ, _MSIGN, _ZNORM, _HINV, _DNORM, _P, _U = range(16)
+N_CAND = 16
+_DX, _DY, _DZ, _R2 = N_CAND, N_CAND + 1, N_CAND + 2, N_CAND + 3
+N_PAIR = N_CAND + 4
+
+
+@njit(cache=True, inline="always")
+def _candidate_table(cj, nc, hc, x, F, Q, c, alpha, rho, mass, vel, div_v, Z, P, u, dim, sigma):
+    """The neighbour quantities of the candidates, a row each: x, F, Q, c, alpha, rho, m, v,
+    m sign(div v), Z sigma/H^d, 1/H, sigma/H^(d+1), P, u (hc: their H)."""
+    cb = np.empty((nc, N_CAND))
+    for k in range(nc):
+        j = cj[k]
+        hinv = 1.0 / hc[k]
+        norm = sigma
+        for _ in range(dim):
+            norm *= hinv
+        cb[k, _X] = x[j]
+        cb[k, _F] = F[j]
+        cb[k, _Q] = Q[j]
+        cb[k, _C] = c[j]
+        cb[k, _ALPHA] = alpha[j]
+        cb[k, _RHO] = rho[j]
+        cb[k, _M] = mass[j]
+        cb[k, _VX] = vel[j, 0]
+        cb[k, _VY] = vel[j, 1]
+        cb[k, _VZ] = vel[j, 2]
+        cb[k, _MSIGN] = mass[j] * _sign(div_v[j])
+        cb[k, _ZNORM] = Z[j] * norm
+        cb[k, _HINV] = hinv
+        cb[k, _DNORM] = norm * hinv
+        cb[k, _P] = P[j]
+        cb[k, _U] = u[j]
+    return cb
+
+
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
 def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                pos, vel, mass, h, x, Q, F, rho, c, alpha, div_v, time_bin, Z, active, period,
@@ -45,13 +83,9 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
     """Hydro accelerations, viscous (+ conductive) heating, v_sig, R, S and neighbour bins
     (active particles; the bins only if track_bins, else the caller fills them).  Comoving:
     w_ij = fac_mu min(v_ij.r_ij + a^2 H r^2, 0) / r (hubble_a2 = a^2 H; 0 and 1 in physical
-    time; hydro/__init__.py)."""
-    dnorm = np.empty(h.shape[0])            # sigma / H_j^(d+1), for dW(H_j)/dr
-    hinv = np.empty(h.shape[0])
-    for j in prange(h.shape[0]):
-        hinv[j] = 1.0 / h[j]
-        dnorm[j] = sigma * hinv[j] ** (dim + 1)
-    w0 = w_and_dw(0.0, kernel, dim)[0]
+    time; hydro/__init__.py).  Per group the candidates' quantities are copied once into a
+    table; per particle the pairs in reach are copied into dense rows and summed in a
+    branch-free loop (a pair at r = 0, i itself, adds only its self terms to R and S)."""
     for gi in prange(groups.shape[0]):
         group = groups[gi]
         s = tstart[group]
@@ -69,8 +103,13 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
         cj, cx, nc, exact = collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax,
                                                group, radius, True, period, pos, h, cj, cx,
                                                gas)
-        r2b = np.empty(nc)        # r^2 and candidate slot k of the pairs in reach
-        lk = np.empty(nc, np.int64)
+        cb = _candidate_table(cj, nc, cx[3], x, F, Q, c, alpha, rho, mass, vel, div_v, Z, P, u,
+                              dim, sigma)
+        lk = np.empty(nc, np.int64)    # candidate slot of the pairs in reach
+        r2b = np.empty(nc)
+        pr = np.empty((N_PAIR, nc))    # the pairs' rows
+        vs = np.empty(nc)
+        dWbar = np.empty(nc)
         for i in range(s, e):
             if not active[i]:
                 continue
@@ -79,18 +118,15 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
             Qi = Q[i]
             Fi = F[i]
             ci = c[i]
-            ax = 0.0
-            ay = 0.0
-            az = 0.0
-            du = 0.0
-            vs_max = 2.0 * ci
-            rsum = 0.0
-            ssum = 0.0
-            bmax = -1
-            bmin_inactive = 127
+            rhoi = rho[i]
+            alphai = alpha[i]
+            vxi = vel[i, 0]
+            vyi = vel[i, 1]
+            vzi = vel[i, 2]
             minv = 1.0 / mass[i]
             hinv_i = 1.0 / Hi
             norm_i = sigma * hinv_i ** dim
+            dnorm_i = norm_i * hinv_i
             xi_ = pos[i, 0]
             yi_ = pos[i, 1]
             zi_ = pos[i, 2]
@@ -103,55 +139,72 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                 lk[m] = k
                 r2b[m] = r2
                 m += (r2 < Hi2) | (r2 < Hj * Hj)
-            for t in range(m):
+            for t in range(m):                  # the pairs' rows, r_ij = x_i - x_j
                 k = lk[t]
-                r2 = r2b[t]
-                Hj = cx[3, k]
-                j = cj[k]
-                dx, dy, dz = separation(cx, k, xi_, yi_, zi_, exact, period)
-                dx = -dx
-                dy = -dy
-                dz = -dz
-                if j == i:
-                    rsum += mass[i] * norm_i * w0 * _sign(div_v[i])
-                    ssum += Z[i] * norm_i * w0
-                    continue
-                if r2 == 0.0:
-                    continue                    # coincident particles exert no force
+                pr[_DX, t] = xi_ - cx[0, k]
+                pr[_DY, t] = yi_ - cx[1, k]
+                pr[_DZ, t] = zi_ - cx[2, k]
+                pr[_R2, t] = r2b[t]
+                for row in range(_P):
+                    pr[row, t] = cb[k, row]
+                if alpha_c > 0.0:               # P and u only for the conduction
+                    pr[_P, t] = cb[k, _P]
+                    pr[_U, t] = cb[k, _U]
+            if not exact:                       # minimum image per pair (tiny periodic boxes)
+                for t in range(m):
+                    dx, dy, dz = separation(cx, lk[t], xi_, yi_, zi_, exact, period)
+                    pr[_DX, t] = -dx
+                    pr[_DY, t] = -dy
+                    pr[_DZ, t] = -dz
+            ax = 0.0
+            ay = 0.0
+            az = 0.0
+            du = 0.0
+            rsum = 0.0
+            ssum = 0.0
+            for t in range(m):                  # branch-free: vectorises
+                dx = pr[_DX, t]
+                dy = pr[_DY, t]
+                dz = pr[_DZ, t]
+                r2 = pr[_R2, t]
                 rr = math.sqrt(r2)
-                rinv = 1.0 / rr
-                dWi = 0.0
-                dWj = 0.0
-                if rr < Hi:
-                    q = rr * hinv_i
-                    w, dw = w_and_dw(q, kernel, dim)
-                    dWi = norm_i * hinv_i * dw
-                    rsum += mass[j] * norm_i * w * _sign(div_v[j])
-                if rr < Hj:
-                    wj, dwj = w_and_dw(rr * hinv[j], kernel, dim)
-                    dWj = dnorm[j] * dwj
-                    ssum += Z[j] * dnorm[j] * Hj * wj
-                xj = x[j]
-                fpair = minv * ((xj - Fi) * Qi * dWi + (xi - F[j]) * Q[j] * dWj)
-                # artificial viscosity
-                dvx = vel[i, 0] - vel[j, 0]
-                dvy = vel[i, 1] - vel[j, 1]
-                dvz = vel[i, 2] - vel[j, 2]
-                # approaching pairs only (the physical approach speed when comoving)
-                w = fac_mu * min((dvx * dx + dvy * dy + dvz * dz + hubble_a2 * r2) * rinv, 0.0)
-                vs = ci + c[j] - 3.0 * w
-                vs_max = max(vs_max, vs)
-                Pi = -0.25 * (alpha[i] + alpha[j]) * vs * w / (0.5 * (rho[i] + rho[j]))
-                dWbar = 0.5 * (dWi + dWj)
-                fpair += mass[j] * Pi * dWbar
-                du += 0.5 * mass[j] * Pi * w * dWbar
-                if alpha_c > 0.0:           # conduction, limited to pressure jumps
-                    vu = vs * abs(P[i] - P[j]) / (P[i] + P[j])
-                    du += alpha_c * vu * mass[j] * (u[i] - u[j]) * dWbar / (0.5 * (rho[i] + rho[j]))
+                rinv = (r2 > 0.0) / max(rr, 1e-300)    # coincident particles exert no force
+                w, dw = w_and_dw(rr * hinv_i, kernel, dim)
+                dWi = dnorm_i * dw
+                rsum += pr[_MSIGN, t] * norm_i * w
+                wj, dwj = w_and_dw(rr * pr[_HINV, t], kernel, dim)
+                dWj = pr[_DNORM, t] * dwj
+                ssum += pr[_ZNORM, t] * wj
+                fpair = minv * ((pr[_X, t] - Fi) * Qi * dWi + (xi - pr[_F, t]) * pr[_Q, t] * dWj)
+                # artificial viscosity, approaching pairs only (the physical approach speed
+                # when comoving)
+                dvx = vxi - pr[_VX, t]
+                dvy = vyi - pr[_VY, t]
+                dvz = vzi - pr[_VZ, t]
+                w_ = fac_mu * min((dvx * dx + dvy * dy + dvz * dz + hubble_a2 * r2) * rinv, 0.0)
+                v = ci + pr[_C, t] - 3.0 * w_
+                Pi = -0.5 * (alphai + pr[_ALPHA, t]) * v * w_ / (rhoi + pr[_RHO, t])
+                dWb = 0.5 * (dWi + dWj)
+                vs[t] = v
+                dWbar[t] = dWb
+                fpair += pr[_M, t] * Pi * dWb
+                du += 0.5 * pr[_M, t] * Pi * w_ * dWb
                 f = fpair * rinv
                 ax -= f * dx
                 ay -= f * dy
                 az -= f * dz
+            if alpha_c > 0.0:                   # conduction, limited to pressure jumps
+                Pi_ = P[i]
+                ui = u[i]
+                for t in range(m):
+                    vu = vs[t] * abs(Pi_ - pr[_P, t]) / (Pi_ + pr[_P, t])
+                    du += (2.0 * alpha_c * vu * pr[_M, t] * (ui - pr[_U, t]) * dWbar[t]
+                           / (rhoi + pr[_RHO, t]))
+            vs_max = 2.0 * ci
+            for t in range(m):
+                vs_max = max(vs_max, vs[t])
+            bmax = -1
+            bmin_inactive = 127
             if track_bins:              # off when all gas shares one bin (the caller fills in)
                 for t in range(m):
                     j = cj[lk[t]]
