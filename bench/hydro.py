@@ -18,7 +18,8 @@ peak memory is not polluted by other runs.  Each worker measures:
             --repeat further calls (h converged: the realistic per-step cost); cpu/wall is
             process CPU time over wall time of that call (about 2 if both cores worked)
   force     best of --repeat hy.force calls
-  combined  N / (t_density + t_force): the headline, vs. the 2.5e5/s target and SWIFT ~5e5/s
+  combined  N / (t_density + t_force): the headline, vs. the 2.5e5/s target (SWIFT beside
+            galsph on this machine: bench/swift_sod.py)
   B/part    peak RSS (ru_maxrss) after the hydro passes / N, and the same minus the peak after
             imports + warm-up (net); measured before the neighbour lists and the cKDTree baseline
   ngb       mean neighbours with r < H_i (self included) from tree.neighbour_lists (only for
@@ -38,7 +39,7 @@ import time
 
 import numpy as np
 
-TARGET, SWIFT = 2.5e5, 5.0e5
+TARGET = 2.5e5
 L = 1.0
 
 
@@ -171,7 +172,7 @@ def table(results):
             ("dens/s", "{:>8.3g}", "density_rate"), ("cpu/w", "{:>5.2f}", "density_cpu_wall"),
             ("force/s", "{:>8.3g}", "force_rate"), ("cpu/w", "{:>5.2f}", "force_cpu_wall"),
             ("D+F /s", "{:>8.3g}", "combined_rate"), ("/target", "{:>7.2f}", None),
-            ("/SWIFT", "{:>6.2f}", None), ("1st s", "{:>6.2f}", None),
+            ("1st s", "{:>6.2f}", None),
             ("B/part", "{:>7.0f}", "bytes_per_particle"), ("net", "{:>5.0f}", "net_bytes_per_particle"),
             ("kd /s", "{:>8.3g}", "kd_rate")]
     heads = [c[0] for c in cols]
@@ -179,7 +180,6 @@ def table(results):
     for r in results:
         found = f"{r['ngb_mean']:.1f}" if r["ngb_mean"] is not None else f"~{r['kd_ngb_mean']:.1f}"
         extra = {"found": found, "/target": r["combined_rate"] / TARGET,
-                 "/SWIFT": r["combined_rate"] / SWIFT,
                  "1st s": r["compile_tree_s"] + r["compile_hydro_s"]}
         rows.append([f.format(r[k] if k else extra[h]) for h, f, k in cols])
     widths = [max(len(h), max(len(row[i]) for row in rows)) for i, h in enumerate(heads)]
@@ -228,7 +228,7 @@ def main():
     print()
     print(table(results))
     print(f"\nrates in particle updates/s (all active); best of {a.repeat}.  D+F = N/(t_dens+t_force),"
-          f" target {TARGET:.1e}/s, SWIFT ~{SWIFT:.0e}/s (~420 B/part).  1st s = first tree build"
+          f" target {TARGET:.1e}/s.  1st s = first tree build"
           f" + density+force call in a process (cache load: {prime['compile_tree_s']:.2f} +"
           f" {prime['compile_hydro_s']:.2f} s in the priming worker).  found: mean neighbours"
           f" r < H (~ = cKDTree count).  B/part = peak RSS / N, net = minus imports + warm-up.")
