@@ -18,6 +18,7 @@ rho_exact| over 0.5 < x < 1.5 at --t-end.  galsph runs with a warm numba cache (
 fills it first).
 """
 import argparse
+import csv
 import os
 import shutil
 import subprocess
@@ -64,8 +65,9 @@ def write_swift_ics(s, path):
         h.attrs["Flag_Entropy_ICs"] = 0
         h.attrs["Dimension"] = 3
         un = f.create_group("Units")
-        for k in ("U_L", "U_M", "U_t", "U_I", "U_T"):
-            un.attrs[f"Unit {dict(U_L='length', U_M='mass', U_t='time', U_I='current', U_T='temperature')[k]} in cgs ({k})"] = 1.0
+        for name, k in (("length", "U_L"), ("mass", "U_M"), ("time", "U_t"),
+                        ("current", "U_I"), ("temperature", "U_T")):
+            un.attrs[f"Unit {name} in cgs ({k})"] = 1.0
         g = f.create_group("PartType0")
         g["Coordinates"] = p.pos
         g["Velocities"] = p.vel
@@ -153,7 +155,6 @@ def run_galsph(work, threads, t_end, resolution, s):
            "--set", f"ics.resolution={resolution}", "--set", f"simulation.t_end={t_end}",
            "--set", "restart.every_minutes=0"]
     wall, mb = run_child(cmd, rundir, env)
-    import csv
     with open(out / "timesteps.csv") as f:
         rows = list(csv.DictReader(f))[1:]
     updates = sum(int(r["active"]) for r in rows)
@@ -161,7 +162,8 @@ def run_galsph(work, threads, t_end, resolution, s):
     snaps = sorted(out.glob("snapshot_*.hdf5"))
     parts, hdr = read_snapshot(snaps[-1])
     l1 = l1_rho(parts.pos, parts.rho, hdr["Time"], s)
-    return dict(code="galsph", threads=threads, steps=len(rows) + 1, rate=updates / step_wall if step_wall > 0 else float("nan"),
+    rate = updates / step_wall if step_wall > 0 else float("nan")     # (the warm-up run)
+    return dict(code="galsph", threads=threads, steps=len(rows) + 1, rate=rate,
                 wall=wall, mb=mb, l1=l1)
 
 

@@ -85,7 +85,8 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
     w_ij = fac_mu min(v_ij.r_ij + a^2 H r^2, 0) / r (hubble_a2 = a^2 H; 0 and 1 in physical
     time; hydro/__init__.py).  Per group the candidates' quantities are copied once into a
     table; per particle the pairs in reach are copied into dense rows and summed in a
-    branch-free loop (a pair at r = 0, i itself, adds only its self terms to R and S)."""
+    branch-free loop (a pair at r = 0, i itself or a coincident particle, exerts no force and
+    adds only its kernel's central value to R and S)."""
     for gi in prange(groups.shape[0]):
         group = groups[gi]
         s = tstart[group]
