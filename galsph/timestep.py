@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .tree import collect_candidates, separation
+from .tree import candidate_buffers, collect_candidates, leaf_gap2, separation
 
 MAX_DEPTH = 56                      # ticks per segment 2^56; bins 0 .. MAX_BIN
 MAX_BIN = MAX_DEPTH - 1
@@ -120,12 +120,11 @@ def _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g, pos, h,
     for i in range(tstart[g], tstart[g] + tcount[g]):
         if select[i]:
             radius = max(radius, h[i])
-    cj = np.empty(512, np.int64)
-    cx = np.empty((4, 512))
+    cj, cx, lr, lb = candidate_buffers()
     if radius == 0.0:
-        return cj, cx, 0, True
+        return cj, cx, 0, True, lr, lb, 0
     return collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g, radius, True,
-                              period, pos, h, cj, cx, gas)
+                              period, pos, h, cj, cx, gas, lr, lb)
 
 
 @njit(cache=True, parallel=True)
@@ -136,18 +135,24 @@ def neighbour_max_bin(tstart, tcount, first, nchild, tlo, thi, thmax, groups, po
         g = groups[gi]
         s = tstart[g]
         e = s + tcount[g]
-        cj, cx, nc, exact = _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g,
-                                              pos, h, select, period, gas)
+        cj, cx, nc, exact, lr, lb, nl = _group_candidates(tstart, tcount, first, nchild, tlo,
+                                                          thi, thmax, g, pos, h, select, period,
+                                                          gas)
         for i in range(s, e):
             if not select[i]:
                 continue
             Hi2 = h[i] * h[i]
             bmax = -1
-            for k in range(nc):
-                dx, dy, dz = separation(cx, k, pos[i, 0], pos[i, 1], pos[i, 2], exact, period)
-                r2 = dx * dx + dy * dy + dz * dz
-                if (r2 < Hi2 or r2 < cx[3, k] * cx[3, k]) and cj[k] != i:
-                    bmax = max(bmax, bins[cj[k]])
+            for l in range(nl):
+                if exact and leaf_gap2(lb, l, pos[i, 0], pos[i, 1], pos[i, 2]) >= max(Hi2,
+                                                                                    lb[l, 6]):
+                    continue
+                for k in range(lr[l, 0], lr[l, 1]):
+                    dx, dy, dz = separation(cx, k, pos[i, 0], pos[i, 1], pos[i, 2], exact,
+                                            period)
+                    r2 = dx * dx + dy * dy + dz * dz
+                    if (r2 < Hi2 or r2 < cx[3, k] * cx[3, k]) and cj[k] != i:
+                        bmax = max(bmax, bins[cj[k]])
             out[i] = bmax
 
 
@@ -162,18 +167,24 @@ def flag_wakeups(tstart, tcount, first, nchild, tlo, thi, thmax, groups, pos, h,
         g = groups[gi]
         s = tstart[g]
         e = s + tcount[g]
-        cj, cx, nc, exact = _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g,
-                                              pos, h, sources, period, gas)
+        cj, cx, nc, exact, lr, lb, nl = _group_candidates(tstart, tcount, first, nchild, tlo,
+                                                          thi, thmax, g, pos, h, sources, period,
+                                                          gas)
         for i in range(s, e):
             if not sources[i]:
                 continue
             Hi2 = h[i] * h[i]
             limit = bins[i] - LIMITER_DELTA
-            for k in range(nc):
-                j = cj[k]
-                if active[j] or bins[j] >= limit:
+            for l in range(nl):
+                if exact and leaf_gap2(lb, l, pos[i, 0], pos[i, 1], pos[i, 2]) >= max(Hi2,
+                                                                                    lb[l, 6]):
                     continue
-                dx, dy, dz = separation(cx, k, pos[i, 0], pos[i, 1], pos[i, 2], exact, period)
-                r2 = dx * dx + dy * dy + dz * dz
-                if r2 < Hi2 or r2 < cx[3, k] * cx[3, k]:
-                    wake[j] = True
+                for k in range(lr[l, 0], lr[l, 1]):
+                    j = cj[k]
+                    if active[j] or bins[j] >= limit:
+                        continue
+                    dx, dy, dz = separation(cx, k, pos[i, 0], pos[i, 1], pos[i, 2], exact,
+                                            period)
+                    r2 = dx * dx + dy * dy + dz * dz
+                    if r2 < Hi2 or r2 < cx[3, k] * cx[3, k]:
+                        wake[j] = True

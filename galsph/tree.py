@@ -6,9 +6,9 @@ contiguous index range [start, start + count).  Children of a node are stored co
 run over the nodes in reverse order.  Leaves hold at most `leaf_size` particles.
 
 Neighbour search works per group (a node of up to ~48 particles): one walk collects the index
-ranges of all leaves whose bounding box lies within a search radius of the group's box; each
-particle of the group then skips the leaves whose box is out of its own reach and loops over the
-contiguous ranges of the others (they share cache).  `period[k] > 0` makes axis k periodic with that
+ranges of all leaves whose bounding box lies within a search radius of the group's box and copies
+their particles into a contiguous buffer, leaf by leaf with each leaf's box; each particle of the
+group then skips the leaves whose box is out of its own reach and scans the others.  `period[k] > 0` makes axis k periodic with that
 length (minimum image); 0 means open.
 """
 from __future__ import annotations
@@ -340,14 +340,18 @@ def gather_ranges(tree_start, tree_count, first, nchild, tlo, thi, thmax,
 
 @njit(cache=True)
 def collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, node, radius, symmetric,
-                       period, pos, h, cj, cx, only):
-    """Candidate neighbours of the particles of `node`, copied into contiguous buffers.
+                       period, pos, h, cj, cx, only, lr, lb):
+    """Candidate neighbours of the particles of `node`, copied into contiguous buffers, leaf by leaf.
 
     cj[k] is the particle index and cx[0:3, k] its position shifted to the periodic image
-    nearest the node, cx[3, k] its support radius (rows are contiguous so scans vectorise).  Returns (cj, cx, n, exact); exact is False
-    when one shift per leaf is not the minimum image for every pair (tiny periodic boxes), and
-    the caller then applies `nearest_image` per pair.  Only particles with only[j] are taken
-    (the gas, for the hydro passes).  Buffers grow when too small.
+    nearest the node, cx[3, k] its support radius (rows are contiguous so scans vectorise).
+    Leaf l's candidates are cj[lr[l, 0]:lr[l, 1]]; lb[l] holds the box of their shifted
+    positions (lo xyz, hi xyz) and their largest H^2, so that a particle can skip the leaves
+    out of its reach (`leaf_gap2`).  Returns (cj, cx, n, exact, lr, lb, n_leaves); exact is
+    False when one shift per leaf is not the minimum image for every pair (tiny periodic boxes),
+    and the caller then applies `nearest_image` per pair and must not skip leaves.  Only
+    particles with only[j] are taken (the gas, for the hydro passes).  Buffers grow when too
+    small.
     """
     ranges = np.empty((64, 3), np.int64)
     shifts = np.empty((64, 4))
@@ -363,19 +367,61 @@ def collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, node, rad
         cap = max(total, 2 * cj.shape[0])
         cj = np.empty(cap, np.int64)
         cx = np.empty((4, cap))
+    if nr > lr.shape[0]:
+        lr = np.empty((max(nr, 2 * lr.shape[0]), 2), np.int64)
+        lb = np.empty((lr.shape[0], 7))
     k = 0
     for r in range(nr):
         sx = shifts[r, 0]
         sy = shifts[r, 1]
         sz = shifts[r, 2]
+        lr[r, 0] = k
+        x0 = y0 = z0 = np.inf
+        x1 = y1 = z1 = -np.inf
+        h2 = 0.0
         for j in range(ranges[r, 0], ranges[r, 1]):
+            px = pos[j, 0] + sx
+            py = pos[j, 1] + sy
+            pz = pos[j, 2] + sz
             cj[k] = j
-            cx[0, k] = pos[j, 0] + sx
-            cx[1, k] = pos[j, 1] + sy
-            cx[2, k] = pos[j, 2] + sz
+            cx[0, k] = px
+            cx[1, k] = py
+            cx[2, k] = pz
             cx[3, k] = h[j]
-            k += only[j]
-    return cj, cx, k, exact
+            if only[j]:
+                x0 = min(x0, px)
+                y0 = min(y0, py)
+                z0 = min(z0, pz)
+                x1 = max(x1, px)
+                y1 = max(y1, py)
+                z1 = max(z1, pz)
+                h2 = max(h2, h[j] * h[j])
+                k += 1
+        lr[r, 1] = k
+        lb[r, 0] = x0
+        lb[r, 1] = y0
+        lb[r, 2] = z0
+        lb[r, 3] = x1
+        lb[r, 4] = y1
+        lb[r, 5] = z1
+        lb[r, 6] = h2
+    return cj, cx, k, exact, lr, lb, nr
+
+
+@njit(cache=True, inline="always")
+def leaf_gap2(lb, l, xi, yi, zi):
+    """Squared distance from (xi, yi, zi) to the box of candidate leaf l (inf if it is empty)."""
+    gx = max(lb[l, 0] - xi, 0.0, xi - lb[l, 3])
+    gy = max(lb[l, 1] - yi, 0.0, yi - lb[l, 4])
+    gz = max(lb[l, 2] - zi, 0.0, zi - lb[l, 5])
+    return gx * gx + gy * gy + gz * gz
+
+
+@njit(cache=True)
+def candidate_buffers():
+    """Empty buffers for `collect_candidates` (they grow as needed)."""
+    return (np.empty(512, np.int64), np.empty((4, 512)), np.empty((64, 2), np.int64),
+            np.empty((64, 7)))
 
 
 @njit(cache=True, inline="always")
@@ -399,23 +445,29 @@ def _neighbours_of_group(tstart, tcount, first, nchild, tlo, thi, thmax, g, pos,
     radius = 0.0
     for i in range(s, e):
         radius = max(radius, h[i])
-    cj = np.empty(256, np.int64)
-    cx = np.empty((4, 256))
-    cj, cx, nc, exact = collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g,
-                                           radius, symmetric, period, pos, h, cj, cx,
-                                           np.ones(pos.shape[0], np.bool_))
+    cj, cx, lr, lb = candidate_buffers()
+    cj, cx, nc, exact, lr, lb, nl = collect_candidates(tstart, tcount, first, nchild, tlo, thi,
+                                                       thmax, g, radius, symmetric, period, pos,
+                                                       h, cj, cx, np.ones(pos.shape[0], np.bool_),
+                                                       lr, lb)
     for i in range(s, e):
         c = offsets[i] if fill else 0
-        for k in range(nc):
-            dx, dy, dz = separation(cx, k, pos[i, 0], pos[i, 1], pos[i, 2], exact, period)
-            d2 = dx * dx + dy * dy + dz * dz
-            hj = h[i]
-            if symmetric and cx[3, k] > hj:
-                hj = cx[3, k]
-            if d2 < hj * hj:
-                if fill:
-                    out[c] = cj[k]
-                c += 1
+        hi2 = h[i] * h[i]
+        for l in range(nl):
+            if exact:
+                g2 = leaf_gap2(lb, l, pos[i, 0], pos[i, 1], pos[i, 2])
+                if g2 >= hi2 and (not symmetric or g2 >= lb[l, 6]):
+                    continue
+            for k in range(lr[l, 0], lr[l, 1]):
+                dx, dy, dz = separation(cx, k, pos[i, 0], pos[i, 1], pos[i, 2], exact, period)
+                d2 = dx * dx + dy * dy + dz * dz
+                hj = h[i]
+                if symmetric and cx[3, k] > hj:
+                    hj = cx[3, k]
+                if d2 < hj * hj:
+                    if fill:
+                        out[c] = cj[k]
+                    c += 1
         if not fill:
             counts[i] = c
 

@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import FASTMATH, w_and_dw
-from ..tree import collect_candidates, separation
+from ..tree import candidate_buffers, collect_candidates, leaf_gap2, separation
 
 
 @njit(cache=True, inline="always")
@@ -84,7 +84,8 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
     (active particles; the bins only if track_bins, else the caller fills them).  Comoving:
     w_ij = fac_mu min(v_ij.r_ij + a^2 H r^2, 0) / r (hubble_a2 = a^2 H; 0 and 1 in physical
     time; hydro/__init__.py).  Per group the candidates' quantities are copied once into a
-    table; per particle the pairs in reach are copied into dense rows and summed in a
+    table; per particle the candidates of the leaves in reach are scanned and the pairs in
+    reach copied into dense rows and summed in a
     branch-free loop (a pair at r = 0, i itself or a coincident particle, exerts no force and
     adds only its kernel's central value to R and S)."""
     for gi in prange(groups.shape[0]):
@@ -99,11 +100,10 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                 radius = max(radius, h[i])
         if not any_active:
             continue
-        cj = np.empty(512, np.int64)
-        cx = np.empty((4, 512))
-        cj, cx, nc, exact = collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax,
-                                               group, radius, True, period, pos, h, cj, cx,
-                                               gas)
+        cj, cx, lr, lb = candidate_buffers()
+        cj, cx, nc, exact, lr, lb, nl = collect_candidates(tstart, tcount, first, nchild, tlo,
+                                                           thi, thmax, group, radius, True,
+                                                           period, pos, h, cj, cx, gas, lr, lb)
         cb = _candidate_table(cj, nc, cx[3], x, F, Q, c, alpha, rho, mass, vel, div_v, Z, P, u,
                               dim, sigma)
         lk = np.empty(nc, np.int64)    # candidate slot of the pairs in reach
@@ -133,13 +133,16 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
             zi_ = pos[i, 2]
             Hi2 = Hi * Hi
             m = 0
-            for k in range(nc):                 # distance scan, branch-free compaction
-                dx, dy, dz = separation(cx, k, xi_, yi_, zi_, exact, period)
-                r2 = dx * dx + dy * dy + dz * dz
-                Hj = cx[3, k]
-                lk[m] = k
-                r2b[m] = r2
-                m += (r2 < Hi2) | (r2 < Hj * Hj)
+            for l in range(nl):                 # the leaves in reach of i or of their own H
+                if exact and leaf_gap2(lb, l, xi_, yi_, zi_) >= max(Hi2, lb[l, 6]):
+                    continue
+                for k in range(lr[l, 0], lr[l, 1]):     # distance scan, branch-free compaction
+                    dx, dy, dz = separation(cx, k, xi_, yi_, zi_, exact, period)
+                    r2 = dx * dx + dy * dy + dz * dz
+                    Hj = cx[3, k]
+                    lk[m] = k
+                    r2b[m] = r2
+                    m += (r2 < Hi2) | (r2 < Hj * Hj)
             for t in range(m):                  # the pairs' rows, r_ij = x_i - x_j
                 k = lk[t]
                 pr[_DX, t] = xi_ - cx[0, k]
