@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .tree import candidate_buffers, collect_candidates, leaf_gap2, separation
+from .tree import candidate_buffers, collect_candidates, runs_in_reach, separation
 
 MAX_DEPTH = 56                      # ticks per segment 2^56; bins 0 .. MAX_BIN
 MAX_BIN = MAX_DEPTH - 1
@@ -120,11 +120,15 @@ def _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g, pos, h,
     for i in range(tstart[g], tstart[g] + tcount[g]):
         if select[i]:
             radius = max(radius, h[i])
-    cj, cx, lr, lb = candidate_buffers()
+    cj, cx, lr, lb, runs = candidate_buffers()
     if radius == 0.0:
-        return cj, cx, 0, True, lr, lb, 0
-    return collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g, radius, True,
-                              period, pos, h, cj, cx, gas, lr, lb)
+        return cj, cx, 0, True, lr, lb, 0, runs
+    cj, cx, nc, exact, lr, lb, nb = collect_candidates(tstart, tcount, first, nchild, tlo, thi,
+                                                       thmax, g, radius, True, period, pos, h,
+                                                       cj, cx, gas, lr, lb)
+    if runs.shape[0] < nb:
+        runs = np.empty((nb, 2), np.int64)
+    return cj, cx, nc, exact, lr, lb, nb, runs
 
 
 @njit(cache=True, parallel=True)
@@ -135,19 +139,18 @@ def neighbour_max_bin(tstart, tcount, first, nchild, tlo, thi, thmax, groups, po
         g = groups[gi]
         s = tstart[g]
         e = s + tcount[g]
-        cj, cx, nc, exact, lr, lb, nl = _group_candidates(tstart, tcount, first, nchild, tlo,
-                                                          thi, thmax, g, pos, h, select, period,
-                                                          gas)
+        cj, cx, nc, exact, lr, lb, nb, runs = _group_candidates(tstart, tcount, first, nchild,
+                                                                tlo, thi, thmax, g, pos, h,
+                                                                select, period, gas)
         for i in range(s, e):
             if not select[i]:
                 continue
             Hi2 = h[i] * h[i]
             bmax = -1
-            for l in range(nl):
-                if exact and leaf_gap2(lb, l, pos[i, 0], pos[i, 1], pos[i, 2]) >= max(Hi2,
-                                                                                    lb[l, 6]):
-                    continue
-                for k in range(lr[l, 0], lr[l, 1]):
+            nrun = runs_in_reach(lr, lb, nb, pos[i, 0], pos[i, 1], pos[i, 2], Hi2, True, exact,
+                                 runs)
+            for q in range(nrun):
+                for k in range(runs[q, 0], runs[q, 1]):
                     dx, dy, dz = separation(cx, k, pos[i, 0], pos[i, 1], pos[i, 2], exact,
                                             period)
                     r2 = dx * dx + dy * dy + dz * dz
@@ -167,19 +170,18 @@ def flag_wakeups(tstart, tcount, first, nchild, tlo, thi, thmax, groups, pos, h,
         g = groups[gi]
         s = tstart[g]
         e = s + tcount[g]
-        cj, cx, nc, exact, lr, lb, nl = _group_candidates(tstart, tcount, first, nchild, tlo,
-                                                          thi, thmax, g, pos, h, sources, period,
-                                                          gas)
+        cj, cx, nc, exact, lr, lb, nb, runs = _group_candidates(tstart, tcount, first, nchild,
+                                                                tlo, thi, thmax, g, pos, h,
+                                                                sources, period, gas)
         for i in range(s, e):
             if not sources[i]:
                 continue
             Hi2 = h[i] * h[i]
             limit = bins[i] - LIMITER_DELTA
-            for l in range(nl):
-                if exact and leaf_gap2(lb, l, pos[i, 0], pos[i, 1], pos[i, 2]) >= max(Hi2,
-                                                                                    lb[l, 6]):
-                    continue
-                for k in range(lr[l, 0], lr[l, 1]):
+            nrun = runs_in_reach(lr, lb, nb, pos[i, 0], pos[i, 1], pos[i, 2], Hi2, True, exact,
+                                 runs)
+            for q in range(nrun):
+                for k in range(runs[q, 0], runs[q, 1]):
                     j = cj[k]
                     if active[j] or bins[j] >= limit:
                         continue

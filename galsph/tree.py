@@ -7,9 +7,9 @@ run over the nodes in reverse order.  Leaves hold at most `leaf_size` particles.
 
 Neighbour search works per group (a node of up to ~48 particles): one walk collects the index
 ranges of all leaves whose bounding box lies within a search radius of the group's box and copies
-their particles into a contiguous buffer, leaf by leaf with each leaf's box; each particle of the
-group then skips the leaves whose box is out of its own reach and scans the others.  `period[k] > 0` makes axis k periodic with that
-length (minimum image); 0 means open.
+their particles into a contiguous buffer with the box of each leaf (small neighbouring leaves
+share one); each particle of the group then skips the boxes out of its own reach and scans the
+others.  `period[k] > 0` makes axis k periodic with that length (minimum image); 0 means open.
 """
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit, prange
 
 MAX_LEVEL = 21
+BOX_SIZE = 16                # candidates per pruning box at most (a leaf holds up to leaf_size)
 
 
 class Tree(NamedTuple):
@@ -341,15 +342,16 @@ def gather_ranges(tree_start, tree_count, first, nchild, tlo, thi, thmax,
 @njit(cache=True)
 def collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, node, radius, symmetric,
                        period, pos, h, cj, cx, only, lr, lb):
-    """Candidate neighbours of the particles of `node`, copied into contiguous buffers, leaf by leaf.
+    """Candidate neighbours of the particles of `node`, copied into contiguous buffers by leaf.
 
     cj[k] is the particle index and cx[0:3, k] its position shifted to the periodic image
     nearest the node, cx[3, k] its support radius (rows are contiguous so scans vectorise).
-    Leaf l's candidates are cj[lr[l, 0]:lr[l, 1]]; lb[l] holds the box of their shifted
-    positions (lo xyz, hi xyz) and their largest H^2, so that a particle can skip the leaves
-    out of its reach (`leaf_gap2`).  Returns (cj, cx, n, exact, lr, lb, n_leaves); exact is
-    False when one shift per leaf is not the minimum image for every pair (tiny periodic boxes),
-    and the caller then applies `nearest_image` per pair and must not skip leaves.  Only
+    The candidates come in boxes: box b holds cj[lr[b, 0]:lr[b, 1]] (a leaf, or consecutive
+    small leaves up to BOX_SIZE candidates), lb[b] the bounds of their shifted positions (lo
+    xyz, hi xyz) and their largest H^2, so that a particle can skip the boxes out of its reach
+    (`runs_in_reach`).  Returns (cj, cx, n, exact, lr, lb, n_boxes); exact is False when one
+    shift per leaf is not the minimum image for every pair (tiny periodic boxes), and the
+    caller then applies `nearest_image` per pair (and `runs_in_reach` skips no box).  Only
     particles with only[j] are taken (the gas, for the hydro passes).  Buffers grow when too
     small.
     """
@@ -371,14 +373,29 @@ def collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, node, rad
         lr = np.empty((max(nr, 2 * lr.shape[0]), 2), np.int64)
         lb = np.empty((lr.shape[0], 7))
     k = 0
+    nb = 0
     for r in range(nr):
         sx = shifts[r, 0]
         sy = shifts[r, 1]
         sz = shifts[r, 2]
-        lr[r, 0] = k
-        x0 = y0 = z0 = np.inf
-        x1 = y1 = z1 = -np.inf
-        h2 = 0.0
+        # a leaf continuing the previous one in memory with the same shift joins its box while
+        # the box holds at most BOX_SIZE candidates (tiny leaves are not worth a box each)
+        if (nb == 0 or ranges[r, 0] != ranges[r - 1, 1] or sx != shifts[r - 1, 0]
+                or sy != shifts[r - 1, 1] or sz != shifts[r - 1, 2]
+                or k - lr[nb - 1, 0] + ranges[r, 1] - ranges[r, 0] > BOX_SIZE):
+            lr[nb, 0] = k
+            lb[nb, 0] = lb[nb, 1] = lb[nb, 2] = np.inf
+            lb[nb, 3] = lb[nb, 4] = lb[nb, 5] = -np.inf
+            lb[nb, 6] = 0.0
+            nb += 1
+        b = nb - 1
+        x0 = lb[b, 0]
+        y0 = lb[b, 1]
+        z0 = lb[b, 2]
+        x1 = lb[b, 3]
+        y1 = lb[b, 4]
+        z1 = lb[b, 5]
+        h2 = lb[b, 6]
         for j in range(ranges[r, 0], ranges[r, 1]):
             px = pos[j, 0] + sx
             py = pos[j, 1] + sy
@@ -397,31 +414,55 @@ def collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, node, rad
                 z1 = max(z1, pz)
                 h2 = max(h2, h[j] * h[j])
                 k += 1
-        lr[r, 1] = k
-        lb[r, 0] = x0
-        lb[r, 1] = y0
-        lb[r, 2] = z0
-        lb[r, 3] = x1
-        lb[r, 4] = y1
-        lb[r, 5] = z1
-        lb[r, 6] = h2
-    return cj, cx, k, exact, lr, lb, nr
+        lr[b, 1] = k
+        lb[b, 0] = x0
+        lb[b, 1] = y0
+        lb[b, 2] = z0
+        lb[b, 3] = x1
+        lb[b, 4] = y1
+        lb[b, 5] = z1
+        lb[b, 6] = h2
+    return cj, cx, k, exact, lr, lb, nb
 
 
 @njit(cache=True, inline="always")
-def leaf_gap2(lb, l, xi, yi, zi):
-    """Squared distance from (xi, yi, zi) to the box of candidate leaf l (inf if it is empty)."""
-    gx = max(lb[l, 0] - xi, 0.0, xi - lb[l, 3])
-    gy = max(lb[l, 1] - yi, 0.0, yi - lb[l, 4])
-    gz = max(lb[l, 2] - zi, 0.0, zi - lb[l, 5])
-    return gx * gx + gy * gy + gz * gz
+def runs_in_reach(lr, lb, nb, xi, yi, zi, R2, symmetric, exact, runs):
+    """The candidates a particle at (xi, yi, zi) must scan: the boxes within R (or, if
+    symmetric, within their own largest H) of it, as runs[q] = (first, end) in the buffer,
+    adjacent boxes joined so that the scans stay long; every box if not exact.  Returns the
+    number of runs."""
+    q = 0
+    a = -1
+    b = -1
+    for l in range(nb):
+        if exact:
+            gx = max(lb[l, 0] - xi, 0.0, xi - lb[l, 3])
+            gy = max(lb[l, 1] - yi, 0.0, yi - lb[l, 4])
+            gz = max(lb[l, 2] - zi, 0.0, zi - lb[l, 5])
+            g2 = gx * gx + gy * gy + gz * gz
+            if g2 >= R2 and (not symmetric or g2 >= lb[l, 6]):
+                continue
+        if lr[l, 0] == b:
+            b = lr[l, 1]
+            continue
+        if a >= 0:
+            runs[q, 0] = a
+            runs[q, 1] = b
+            q += 1
+        a = lr[l, 0]
+        b = lr[l, 1]
+    if a >= 0:
+        runs[q, 0] = a
+        runs[q, 1] = b
+        q += 1
+    return q
 
 
 @njit(cache=True)
 def candidate_buffers():
     """Empty buffers for `collect_candidates` (they grow as needed)."""
     return (np.empty(512, np.int64), np.empty((4, 512)), np.empty((64, 2), np.int64),
-            np.empty((64, 7)))
+            np.empty((64, 7)), np.empty((64, 2), np.int64))
 
 
 @njit(cache=True, inline="always")
@@ -445,20 +486,19 @@ def _neighbours_of_group(tstart, tcount, first, nchild, tlo, thi, thmax, g, pos,
     radius = 0.0
     for i in range(s, e):
         radius = max(radius, h[i])
-    cj, cx, lr, lb = candidate_buffers()
-    cj, cx, nc, exact, lr, lb, nl = collect_candidates(tstart, tcount, first, nchild, tlo, thi,
+    cj, cx, lr, lb, runs = candidate_buffers()
+    cj, cx, nc, exact, lr, lb, nb = collect_candidates(tstart, tcount, first, nchild, tlo, thi,
                                                        thmax, g, radius, symmetric, period, pos,
                                                        h, cj, cx, np.ones(pos.shape[0], np.bool_),
                                                        lr, lb)
+    if runs.shape[0] < nb:
+        runs = np.empty((nb, 2), np.int64)
     for i in range(s, e):
         c = offsets[i] if fill else 0
-        hi2 = h[i] * h[i]
-        for l in range(nl):
-            if exact:
-                g2 = leaf_gap2(lb, l, pos[i, 0], pos[i, 1], pos[i, 2])
-                if g2 >= hi2 and (not symmetric or g2 >= lb[l, 6]):
-                    continue
-            for k in range(lr[l, 0], lr[l, 1]):
+        nrun = runs_in_reach(lr, lb, nb, pos[i, 0], pos[i, 1], pos[i, 2], h[i] * h[i],
+                             symmetric, exact, runs)
+        for q in range(nrun):
+            for k in range(runs[q, 0], runs[q, 1]):
                 dx, dy, dz = separation(cx, k, pos[i, 0], pos[i, 1], pos[i, 2], exact, period)
                 d2 = dx * dx + dy * dy + dz * dz
                 hj = h[i]

@@ -144,6 +144,12 @@ MUTANTS = {
     "decoupled: no self term in its own density": Mutant(
         "galsph/hydro/density.py", "            lx[row, m] = 0.0\n        m += 1",
         "            lx[row, m] = 0.0", (K,)),
+    "neighbour boxes skipped by H_i alone in the symmetric scans": Mutant(
+        "galsph/tree.py", "if g2 >= R2 and (not symmetric or g2 >= lb[l, 6]):", "if g2 >= R2:",
+        ("tests/test_tree.py", H)),
+    "neighbour box gap measured from its low side on x": Mutant(
+        "galsph/tree.py", "gx = max(lb[l, 0] - xi, 0.0, xi - lb[l, 3])",
+        "gx = max(lb[l, 0] - xi, 0.0, xi - lb[l, 0])", ("tests/test_tree.py", H)),
     "Hernquist field with (r + a)^3": Mutant(
         "physics/potentials.py", "f = -GM / (r * (r + a) ** 2)", "f = -GM / (r * (r + a) ** 3)",
         (P,)),

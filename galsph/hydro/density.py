@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import FASTMATH, w_and_dw
-from ..tree import candidate_buffers, collect_candidates, leaf_gap2, separation
+from ..tree import candidate_buffers, collect_candidates, separation
 from .viscosity import gradient_estimates
 
 NOT_CONVERGED = 1
@@ -36,8 +36,8 @@ N_ROWS = 12
 
 
 @njit(cache=True, inline="always")
-def _local_list(i, R, cj, cx, nc, lr, lb, nleaf, exact, period, pos, mass, x, vel, acc,
-                with_acc, self_term, lj, lx, lk):
+def _local_list(i, R, cj, cx, nc, exact, period, pos, mass, x, vel, acc, with_acc, self_term,
+                lj, lx, lk):
     """The candidates within R of particle i (and i itself if self_term): lj (index) and the
     rows of lx (r_ji, r^2, m_j, x_j, v_j, a_j if with_acc), dense so that the sums over them
     vectorise; grows the buffers."""
@@ -49,14 +49,11 @@ def _local_list(i, R, cj, cx, nc, lr, lb, nleaf, exact, period, pos, mass, x, ve
     zi = pos[i, 2]
     R2 = R * R
     m = 0
-    for l in range(nleaf):                      # the leaves in reach
-        if exact and leaf_gap2(lb, l, xi, yi, zi) >= R2:
-            continue
-        for k in range(lr[l, 0], lr[l, 1]):     # distance scan, branch-free compaction
-            dx, dy, dz = separation(cx, k, xi, yi, zi, exact, period)
-            d2 = dx * dx + dy * dy + dz * dz
-            lk[m] = k
-            m += d2 < R2
+    for k in range(nc):                         # distance scan, branch-free compaction
+        dx, dy, dz = separation(cx, k, xi, yi, zi, exact, period)
+        d2 = dx * dx + dy * dy + dz * dz
+        lk[m] = k
+        m += d2 < R2
     for t in range(m):
         k = lk[t]
         dx, dy, dz = separation(cx, k, xi, yi, zi, exact, period)
@@ -234,17 +231,18 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
         if n_todo == 0:
             continue
         radius *= 1.05
-        cj, cx, lr, lb = candidate_buffers()
+        cj, cx, lr, lb, _ = candidate_buffers()
         lk = np.empty(512, np.int64)
         lj = np.empty(256, np.int64)
         lx = np.empty((N_ROWS, 256))
         M = np.zeros((6, 3, 3))        # E, Bv, Ba and scratch for the gradient solve
         iters = np.zeros(m, np.int64)
         while True:
-            cj, cx, nc, exact, lr, lb, nleaf = collect_candidates(tstart, tcount, first,
-                                                                  nchild, tlo, thi, thmax, group,
-                                                                  radius, False, period, pos, h,
-                                                                  cj, cx, gas, lr, lb)
+            # (its reach, ~1.05 H, is too short for skipping boxes to pay)
+            cj, cx, nc, exact, lr, lb, _ = collect_candidates(tstart, tcount, first, nchild,
+                                                              tlo, thi, thmax, group, radius,
+                                                              False, period, pos, h, cj, cx,
+                                                              gas, lr, lb)
             need = 0.0
             for i in range(s, e):
                 k = i - s
@@ -263,9 +261,8 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                         R = min(radius, 1.05 * H)
                         if lk.shape[0] < nc:
                             lk = np.empty(cj.shape[0], np.int64)
-                        lj, lx, nl = _local_list(i, R, cj, cx, nc, lr, lb, nleaf, exact,
-                                                 period, pos, mass, x, vel, acc, with_acc,
-                                                 not gas[i], lj, lx, lk)
+                        lj, lx, nl = _local_list(i, R, cj, cx, nc, exact, period, pos, mass,
+                                                 x, vel, acc, with_acc, not gas[i], lj, lx, lk)
                     if iters[k] == 0:
                         # first try: all sums at once, kept if H is already converged
                         h[i] = H

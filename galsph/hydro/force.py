@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import FASTMATH, w_and_dw
-from ..tree import candidate_buffers, collect_candidates, leaf_gap2, separation
+from ..tree import candidate_buffers, collect_candidates, runs_in_reach, separation
 
 
 @njit(cache=True, inline="always")
@@ -100,10 +100,12 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                 radius = max(radius, h[i])
         if not any_active:
             continue
-        cj, cx, lr, lb = candidate_buffers()
-        cj, cx, nc, exact, lr, lb, nl = collect_candidates(tstart, tcount, first, nchild, tlo,
+        cj, cx, lr, lb, runs = candidate_buffers()
+        cj, cx, nc, exact, lr, lb, nb = collect_candidates(tstart, tcount, first, nchild, tlo,
                                                            thi, thmax, group, radius, True,
                                                            period, pos, h, cj, cx, gas, lr, lb)
+        if runs.shape[0] < nb:
+            runs = np.empty((nb, 2), np.int64)
         cb = _candidate_table(cj, nc, cx[3], x, F, Q, c, alpha, rho, mass, vel, div_v, Z, P, u,
                               dim, sigma)
         lk = np.empty(nc, np.int64)    # candidate slot of the pairs in reach
@@ -133,10 +135,9 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
             zi_ = pos[i, 2]
             Hi2 = Hi * Hi
             m = 0
-            for l in range(nl):                 # the leaves in reach of i or of their own H
-                if exact and leaf_gap2(lb, l, xi_, yi_, zi_) >= max(Hi2, lb[l, 6]):
-                    continue
-                for k in range(lr[l, 0], lr[l, 1]):     # distance scan, branch-free compaction
+            nrun = runs_in_reach(lr, lb, nb, xi_, yi_, zi_, Hi2, True, exact, runs)
+            for q in range(nrun):               # the boxes in reach of i or of their own H
+                for k in range(runs[q, 0], runs[q, 1]):  # distance scan, branch-free compaction
                     dx, dy, dz = separation(cx, k, xi_, yi_, zi_, exact, period)
                     r2 = dx * dx + dy * dy + dz * dz
                     Hj = cx[3, k]
