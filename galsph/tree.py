@@ -285,6 +285,20 @@ def nearest_image(dx, L):
 
 
 @njit(cache=True)
+def _grown(ranges, shifts, n):
+    """ranges and shifts in arrays twice as long, their first n rows copied (element loops:
+    they compile faster than slice assignments)."""
+    r2 = np.empty((2 * ranges.shape[0], 3), np.int64)
+    s2 = np.empty((2 * ranges.shape[0], 4))
+    for i in range(n):
+        for d in range(3):
+            r2[i, d] = ranges[i, d]
+        for d in range(4):
+            s2[i, d] = shifts[i, d]
+    return r2, s2
+
+
+@njit(cache=True)
 def gather_ranges(tree_start, tree_count, first, nchild, tlo, thi, thmax,
                   node, radius, symmetric, period, ranges, shifts):
     """Leaves within `radius` of node `node` (or within their own hmax if symmetric).
@@ -310,12 +324,7 @@ def gather_ranges(tree_start, tree_count, first, nchild, tlo, thi, thmax,
             continue
         if first[k] < 0:
             if nr >= ranges.shape[0]:
-                bigger = np.empty((2 * ranges.shape[0], 3), np.int64)
-                bigger[:nr] = ranges[:nr]
-                ranges = bigger
-                bs = np.empty((2 * shifts.shape[0], 4))
-                bs[:nr] = shifts[:nr]
-                shifts = bs
+                ranges, shifts = _grown(ranges, shifts, nr)
             ranges[nr, 0] = tree_start[k]
             ranges[nr, 1] = tree_start[k] + tree_count[k]
             ranges[nr, 2] = k

@@ -96,7 +96,7 @@ def _number_sums(H, lx, m, kernel, dim, sigma):
     return n * hd, dn * hd * hinv
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _final_sums(i, lx, m, h, vel, acc, kernel, dim, sigma, with_acc,
                 n_out, dn_out, rho_out, y_out, dy_out, grad_out, M):
     """All density-pass sums of particle i at H = h[i] over the local list; returns (n, dn/dH)."""
