@@ -123,11 +123,9 @@ def _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g, pos, h,
     cj, cx, lr, lb, runs = candidate_buffers()
     if radius == 0.0:
         return cj, cx, 0, True, lr, lb, 0, runs
-    cj, cx, nc, exact, lr, lb, nb = collect_candidates(tstart, tcount, first, nchild, tlo, thi,
-                                                       thmax, g, radius, True, period, pos, h,
-                                                       cj, cx, gas, lr, lb)
-    if runs.shape[0] < nb:
-        runs = np.empty((nb, 2), np.int64)
+    cj, cx, nc, exact, lr, lb, runs, nb = collect_candidates(tstart, tcount, first, nchild, tlo,
+                                                             thi, thmax, g, radius, True, period,
+                                                             pos, h, cj, cx, gas, lr, lb, runs)
     return cj, cx, nc, exact, lr, lb, nb, runs
 
 

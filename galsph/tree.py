@@ -350,7 +350,7 @@ def gather_ranges(tree_start, tree_count, first, nchild, tlo, thi, thmax,
 
 @njit(cache=True)
 def collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, node, radius, symmetric,
-                       period, pos, h, cj, cx, only, lr, lb):
+                       period, pos, h, cj, cx, only, lr, lb, runs):
     """Candidate neighbours of the particles of `node`, copied into contiguous buffers by leaf.
 
     cj[k] is the particle index and cx[0:3, k] its position shifted to the periodic image
@@ -358,11 +358,11 @@ def collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, node, rad
     The candidates come in boxes: box b holds cj[lr[b, 0]:lr[b, 1]] (a leaf, or consecutive
     small leaves up to BOX_SIZE candidates), lb[b] the bounds of their shifted positions (lo
     xyz, hi xyz) and their largest H^2, so that a particle can skip the boxes out of its reach
-    (`runs_in_reach`).  Returns (cj, cx, n, exact, lr, lb, n_boxes); exact is False when one
-    shift per leaf is not the minimum image for every pair (tiny periodic boxes), and the
-    caller then applies `nearest_image` per pair (and `runs_in_reach` skips no box).  Only
-    particles with only[j] are taken (the gas, for the hydro passes).  Buffers grow when too
-    small.
+    (`runs_in_reach`, whose output buffer `runs` grows with lr).  Returns (cj, cx, n, exact,
+    lr, lb, runs, n_boxes); exact is False when one shift per leaf is not the minimum image for
+    every pair (tiny periodic boxes), and the caller then applies `nearest_image` per pair (and
+    `runs_in_reach` skips no box).  Only particles with only[j] are taken (the gas, for the
+    hydro passes).  Buffers grow when too small.
     """
     ranges = np.empty((64, 3), np.int64)
     shifts = np.empty((64, 4))
@@ -381,6 +381,7 @@ def collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, node, rad
     if nr > lr.shape[0]:
         lr = np.empty((max(nr, 2 * lr.shape[0]), 2), np.int64)
         lb = np.empty((lr.shape[0], 7))
+        runs = np.empty((lr.shape[0], 2), np.int64)
     k = 0
     nb = 0
     for r in range(nr):
@@ -431,7 +432,7 @@ def collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, node, rad
         lb[b, 4] = y1
         lb[b, 5] = z1
         lb[b, 6] = h2
-    return cj, cx, k, exact, lr, lb, nb
+    return cj, cx, k, exact, lr, lb, runs, nb
 
 
 @njit(cache=True, inline="always")
@@ -496,12 +497,9 @@ def _neighbours_of_group(tstart, tcount, first, nchild, tlo, thi, thmax, g, pos,
     for i in range(s, e):
         radius = max(radius, h[i])
     cj, cx, lr, lb, runs = candidate_buffers()
-    cj, cx, nc, exact, lr, lb, nb = collect_candidates(tstart, tcount, first, nchild, tlo, thi,
-                                                       thmax, g, radius, symmetric, period, pos,
-                                                       h, cj, cx, np.ones(pos.shape[0], np.bool_),
-                                                       lr, lb)
-    if runs.shape[0] < nb:
-        runs = np.empty((nb, 2), np.int64)
+    cj, cx, nc, exact, lr, lb, runs, nb = collect_candidates(
+        tstart, tcount, first, nchild, tlo, thi, thmax, g, radius, symmetric, period, pos, h,
+        cj, cx, np.ones(pos.shape[0], np.bool_), lr, lb, runs)
     for i in range(s, e):
         c = offsets[i] if fill else 0
         nrun = runs_in_reach(lr, lb, nb, pos[i, 0], pos[i, 1], pos[i, 2], h[i] * h[i],

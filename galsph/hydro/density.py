@@ -231,7 +231,7 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
         if n_todo == 0:
             continue
         radius *= 1.05
-        cj, cx, lr, lb, _ = candidate_buffers()
+        cj, cx, lr, lb, runs = candidate_buffers()
         lk = np.empty(512, np.int64)
         lj = np.empty(256, np.int64)
         lx = np.empty((N_ROWS, 256))
@@ -239,10 +239,9 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
         iters = np.zeros(m, np.int64)
         while True:
             # (its reach, ~1.05 H, is too short for skipping boxes to pay)
-            cj, cx, nc, exact, lr, lb, _ = collect_candidates(tstart, tcount, first, nchild,
-                                                              tlo, thi, thmax, group, radius,
-                                                              False, period, pos, h, cj, cx,
-                                                              gas, lr, lb)
+            cj, cx, nc, exact, lr, lb, runs, _ = collect_candidates(
+                tstart, tcount, first, nchild, tlo, thi, thmax, group, radius, False, period,
+                pos, h, cj, cx, gas, lr, lb, runs)
             need = 0.0
             for i in range(s, e):
                 k = i - s

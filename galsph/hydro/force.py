@@ -84,10 +84,9 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
     (active particles; the bins only if track_bins, else the caller fills them).  Comoving:
     w_ij = fac_mu min(v_ij.r_ij + a^2 H r^2, 0) / r (hubble_a2 = a^2 H; 0 and 1 in physical
     time; hydro/__init__.py).  Per group the candidates' quantities are copied once into a
-    table; per particle the candidates of the leaves in reach are scanned and the pairs in
-    reach copied into dense rows and summed in a
-    branch-free loop (a pair at r = 0, i itself or a coincident particle, exerts no force and
-    adds only its kernel's central value to R and S)."""
+    table; per particle the candidate boxes in reach are scanned, and the pairs in reach are
+    copied into dense rows and summed in a branch-free loop (a pair at r = 0, i itself or a
+    coincident particle, exerts no force and adds only its kernel's central value to R and S)."""
     for gi in prange(groups.shape[0]):
         group = groups[gi]
         s = tstart[group]
@@ -101,11 +100,9 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
         if not any_active:
             continue
         cj, cx, lr, lb, runs = candidate_buffers()
-        cj, cx, nc, exact, lr, lb, nb = collect_candidates(tstart, tcount, first, nchild, tlo,
-                                                           thi, thmax, group, radius, True,
-                                                           period, pos, h, cj, cx, gas, lr, lb)
-        if runs.shape[0] < nb:
-            runs = np.empty((nb, 2), np.int64)
+        cj, cx, nc, exact, lr, lb, runs, nb = collect_candidates(
+            tstart, tcount, first, nchild, tlo, thi, thmax, group, radius, True, period, pos, h,
+            cj, cx, gas, lr, lb, runs)
         cb = _candidate_table(cj, nc, cx[3], x, F, Q, c, alpha, rho, mass, vel, div_v, Z, P, u,
                               dim, sigma)
         lk = np.empty(nc, np.int64)    # candidate slot of the pairs in reach
