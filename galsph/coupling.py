@@ -188,12 +188,13 @@ class StepContext:
         """Physical peculiar gravitational acceleration: self-gravity g_c/a^2 (tree + PM) and
         the external accelerations of the last rates (a static potential's)."""
         p = self._p
-        return (p.acc_grav[rows] + p.acc_pm[rows]) / self.a ** 2 + p.acc_ext[rows]
+        return ((p.rows_of("acc_grav", rows) + p.rows_of("acc_pm", rows)) / self.a ** 2
+                + p.rows_of("acc_ext", rows))
 
     def potential(self, rows):
         """Physical potential of the self-gravity, phi_c / a (0 without gravity; in a periodic
         box measured from the mean)."""
-        return self._p.pot[rows] / self.a
+        return self._p.rows_of("pot", rows) / self.a
 
     def decoupled(self, rows):
         """True where the row is decoupled from the hydro (DESIGN §3.1)."""

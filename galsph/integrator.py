@@ -60,7 +60,7 @@ from .pm import default_split
 from .timestep import DRIFT, ENTROPY, EXTERNAL, GRAVITY, HYDRO, table_value
 from .coupling import StepContext
 from .hydro import Frame, Hydro
-from .particles import DEFAULTED, FIELDS, Particles
+from .particles import DEFAULTED, FIELDS, OPTIONAL, Particles
 
 
 class StateError(RuntimeError):
@@ -86,7 +86,9 @@ def drift_predict(pos, vel, vel_full, acc, acc_grav, acc_pm, acc_ext, A, A_full,
     from the middle of each particle's step, v = v_full + Σ_k acc_k K_k(t_mid, t_next) (hydro,
     tree gravity, external) + acc_pm f_pm (f_pm = K_g from the middle of the PM step to t_next),
     A = max(A_full + dA/dt K_A(t_mid, t_next), A_full/2) (each K is t_next - t_mid in physical
-    time);  H *= exp(div v ddt / d) (gas; ddt the physical time)."""
+    time);  H *= exp(div v ddt / d) (gas; ddt the physical time).  An empty acc_grav, acc_pm or
+    acc_ext is zero."""
+    g, pm, ext = acc_grav.shape[0] > 0, acc_pm.shape[0] > 0, acc_ext.shape[0] > 0
     kh = kg = ke = kA = 0.0
     if comoving:
         kh = table_value(K, dK, x0, dx, HYDRO, t_next)
@@ -104,8 +106,14 @@ def drift_predict(pos, vel, vel_full, acc, acc_grav, acc_pm, acc_ext, A, A_full,
             fh = fg = fe = fA = t_next - t_mid
         for k in range(3):
             pos[i, k] += vel_full[i, k] * drift
-            vel[i, k] = (vel_full[i, k] + acc[i, k] * fh + acc_grav[i, k] * fg
-                         + acc_pm[i, k] * f_pm + acc_ext[i, k] * fe)
+            v = vel_full[i, k] + acc[i, k] * fh
+            if g:
+                v += acc_grav[i, k] * fg
+            if pm:
+                v += acc_pm[i, k] * f_pm
+            if ext:
+                v += acc_ext[i, k] * fe
+            vel[i, k] = v
         if gas[i]:
             A[i] = max(A_full[i] + dAdt[i] * fA, 0.5 * A_full[i])
             h[i] *= math.exp(min(max(div_v[i] * ddt / dim, -0.7), 0.7))
@@ -121,8 +129,10 @@ def kick(idx, time_bin, ti_begin, t_a, T, ticks, comoving, K, dK, x0, dx, vel, v
     opening  v_full = v + Σ_k acc_k K_k(t_0, t_mid) + acc_pm f_pm,  A_full = max(A + dA/dt K_A,
              A/2);
     closing  v_full += Σ_k acc_k K_k(t_mid, t_1),  v = v_full + acc_pm f_pm,  A = A_full =
-             max(A_full + dA/dt K_A, A_full/2, A_min)  (A_min aligned with idx, or empty)."""
+             max(A_full + dA/dt K_A, A_full/2, A_min)  (A_min aligned with idx, or empty).
+    An empty acc_grav, acc_pm or acc_ext is zero."""
     floor = A_min.shape[0] > 0
+    g, pm, ext = acc_grav.shape[0] > 0, acc_pm.shape[0] > 0, acc_ext.shape[0] > 0
     for t in range(idx.shape[0]):
         i = idx[t]
         half = 0.5 * (T / float(np.int64(1) << time_bin[i]))
@@ -139,8 +149,15 @@ def kick(idx, time_bin, ti_begin, t_a, T, ticks, comoving, K, dK, x0, dx, vel, v
             fh = fg = fe = fA = half
         if close:
             for k in range(3):
-                vel_full[i, k] += acc[i, k] * fh + acc_grav[i, k] * fg + acc_ext[i, k] * fe
-                vel[i, k] = vel_full[i, k] + acc_pm[i, k] * f_pm
+                v = vel_full[i, k] + acc[i, k] * fh
+                if g:
+                    v += acc_grav[i, k] * fg
+                if ext:
+                    v += acc_ext[i, k] * fe
+                vel_full[i, k] = v
+                if pm:
+                    v += acc_pm[i, k] * f_pm
+                vel[i, k] = v
             a = A_full[i] + dAdt[i] * fA
             if a < 0.5 * A_full[i]:             # comparisons keep a NaN for check_state
                 a = 0.5 * A_full[i]
@@ -150,8 +167,14 @@ def kick(idx, time_bin, ti_begin, t_a, T, ticks, comoving, K, dK, x0, dx, vel, v
             A[i] = a
         else:
             for k in range(3):
-                vel_full[i, k] = (vel[i, k] + acc[i, k] * fh + acc_grav[i, k] * fg
-                                  + acc_pm[i, k] * f_pm + acc_ext[i, k] * fe)
+                v = vel[i, k] + acc[i, k] * fh
+                if g:
+                    v += acc_grav[i, k] * fg
+                if pm:
+                    v += acc_pm[i, k] * f_pm
+                if ext:
+                    v += acc_ext[i, k] * fe
+                vel_full[i, k] = v
             a = A[i] + dAdt[i] * fA
             if a < 0.5 * A[i]:
                 a = 0.5 * A[i]
@@ -162,24 +185,39 @@ def kick(idx, time_bin, ti_begin, t_a, T, ticks, comoving, K, dK, x0, dx, vel, v
 def gradient_fields(vel, acc, acc_grav, acc_pm, acc_ext, f_v, f_h, f_g, f_e, f_u, u, dudt):
     """The velocity field whose gradients the density pass takes and its rate:
     u = f_v v,  du/dt = f_h acc + f_g (acc_grav + acc_pm) + f_e acc_ext + f_u u
-    (physical time: u = v, du/dt = the total acceleration; comoving: see the module docstring)."""
+    (physical time: u = v, du/dt = the total acceleration; comoving: see the module docstring);
+    an empty acc_grav, acc_pm or acc_ext is zero."""
+    g, pm, ext = acc_grav.shape[0] > 0, acc_pm.shape[0] > 0, acc_ext.shape[0] > 0
     for i in prange(vel.shape[0]):
         for k in range(3):
             u[i, k] = f_v * vel[i, k]
-            dudt[i, k] = (f_h * acc[i, k] + f_g * (acc_grav[i, k] + acc_pm[i, k])
-                          + f_e * acc_ext[i, k] + f_u * u[i, k])
+            a = f_h * acc[i, k] + f_u * u[i, k]
+            if g:
+                a += f_g * acc_grav[i, k]
+            if pm:
+                a += f_g * acc_pm[i, k]
+            if ext:
+                a += f_e * acc_ext[i, k]
+            dudt[i, k] = a
 
 
 @njit(cache=True)
 def state_ok(idx, ptype, acc, acc_grav, acc_pm, acc_ext, pos, vel, vel_full, dAdt, mass, A,
              A_full, h, rho_bar, P_bar):
-    """True if every particle of idx has finite state and the gas has A > 0, rho_bar > 0."""
+    """True if every particle of idx has finite state and the gas has A > 0, rho_bar > 0
+    (an empty acc_grav, acc_pm or acc_ext: none)."""
+    g, pm, ext = acc_grav.shape[0] > 0, acc_pm.shape[0] > 0, acc_ext.shape[0] > 0
     for t in range(idx.shape[0]):
         i = idx[t]
         s = dAdt[i] + mass[i] + A[i] + A_full[i] + h[i] + rho_bar[i] + P_bar[i]
         for k in range(3):
-            s += (acc[i, k] + acc_grav[i, k] + acc_pm[i, k] + acc_ext[i, k] + pos[i, k]
-                  + vel[i, k] + vel_full[i, k])
+            s += acc[i, k] + pos[i, k] + vel[i, k] + vel_full[i, k]
+            if g:
+                s += acc_grav[i, k]
+            if pm:
+                s += acc_pm[i, k]
+            if ext:
+                s += acc_ext[i, k]
         if not np.isfinite(s):          # an inf, a NaN, or an overflow of the sum: look closer
             return False
         if ptype[i] == 0 and not (A[i] > 0.0 and rho_bar[i] > 0.0):
@@ -246,6 +284,17 @@ class Integrator:
         self.pm_open = False         # a PM step under way (its opening half kick given)
         self.pm_bin = 0
         self.ti_pm = 0
+        if parts is not None:
+            self._optional_fields()
+
+    def _optional_fields(self):
+        """Register the accelerations and potential this run has (particles.OPTIONAL): the
+        tree's and its potential with gravity, the mesh's with PM, the external with modules."""
+        p = self.parts
+        names = (["acc_grav", "pot"] if self.gravity is not None else []) + (
+            ["acc_pm"] if self.pm else []) + (["acc_ext"] if self.modules else [])
+        for name in names:
+            p.add_field(name, *OPTIONAL[name])
 
     # -- the background --------------------------------------------------------------------------
     @property
@@ -332,8 +381,8 @@ class Integrator:
         if self.gravity is not None:
             # physical peculiar acceleration (galaxy_physics.md §A.5): g_c / a^2 + A_hyd /
             # a^(3 gamma - 2) + a_ext, physical softening a eps_c
-            acc = ((p.acc_grav[idx] + p.acc_pm[idx]) / a ** 2 + p.acc[idx] / a ** (3.0 * gam - 2.0)
-                   + p.acc_ext[idx])
+            acc = ((p.acc_grav[idx] + p.rows_of("acc_pm", idx)) / a ** 2
+                   + p.acc[idx] / a ** (3.0 * gam - 2.0) + p.rows_of("acc_ext", idx))
             dt = np.minimum(dt, self.gravity.timestep(p.ptype[idx], self.eta_grav, acc, a))
         if self.modules:
             ctx = self._context()
@@ -629,6 +678,8 @@ class Integrator:
         """(u, du/dt) for the density pass's gradients: in physical time v and the total
         acceleration; comoving u = dx/dt = p / a^2 and its rate (module docstring)."""
         p = self.parts
+        if not (self.comoving or any(k in p.extra for k in ("acc_grav", "acc_pm", "acc_ext"))):
+            return p.vel, p.acc
         if getattr(self, "_grad_buf", None) is None or self._grad_buf[0].shape[0] != p.n:
             self._grad_buf = (np.empty((p.n, 3)), np.empty((p.n, 3)))
         u, dudt = self._grad_buf
@@ -754,8 +805,8 @@ class Integrator:
         ia = np.flatnonzero(active)             # index arrays: cheap when few are active
         p.acc[ia[p.ptype[ia] != 0]] = 0.0       # collisionless: no hydro part
         self._gravity(active)
-        p.acc_ext[ia] = 0.0
         if self.modules:
+            p.acc_ext[ia] = 0.0
             self._module_rates(ia, step_dt)
         return ia
 
@@ -944,8 +995,13 @@ class Integrator:
             if k not in fields:
                 shape, dtype = FIELDS[k]
                 fields[k] = np.zeros((n,) + shape, dtype)
-        self.parts = Particles(**{k: fields[k] for k in FIELDS}, extra=group("extra"),
+        extra = group("extra")
+        for k in OPTIONAL:                      # an older checkpoint keeps them with the core
+            if k in fields:
+                extra[k] = fields[k]
+        self.parts = Particles(**{k: fields[k] for k in FIELDS}, extra=extra,
                                next_id=int(scalars.get("next_id", 0)))
+        self._optional_fields()
         tree = group("tree")
         self.tree = treemod.Tree(**tree) if tree else None
         for m in self.modules:
@@ -981,7 +1037,10 @@ class Integrator:
         ids = p.ids[sel]
         for name in ("acc", "acc_grav", "acc_pm", "acc_ext", "dAdt", "pos", "vel", "vel_full", "mass", "A", "A_full", "h",
                      "rho_bar", "P_bar"):          # causes (rates) before their effects
-            arr = getattr(p, name)[sel]
+            arr = getattr(p, name)
+            if arr.shape[0] < p.n:              # an OPTIONAL field this run does not have
+                continue
+            arr = arr[sel]
             if not np.all(np.isfinite(arr)):
                 bad = ~np.isfinite(arr) if arr.ndim == 1 else ~np.all(np.isfinite(arr), axis=1)
                 raise StateError(f"non-finite {name} for {int(bad.sum())} particle(s) "

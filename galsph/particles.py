@@ -35,14 +35,9 @@ FIELDS = {
     "div_v": ((), np.float64),
     "curl_v": ((), np.float64),
     "dAdt": ((), np.float64),
-    "dhdt": ((), np.float64),
     "v_sig": ((), np.float64),
     # accelerations of the last force pass, each kicked with its own factor (integrator.py)
-    "acc": ((3,), np.float64),      # hydro
-    "acc_grav": ((3,), np.float64),  # self-gravity, tree (short range in periodic boxes)
-    "acc_pm": ((3,), np.float64),   # self-gravity, long range (TreePM mesh)
-    "acc_ext": ((3,), np.float64),  # external (physics modules: potentials, driving), physical
-    "pot": ((), np.float64),        # gravitational potential of the last force pass
+    "acc": ((3,), np.float64),      # hydro (the others: OPTIONAL)
     # individual timesteps (integrator.py / timestep.py): `vel` and `A` are the values at the
     # current time (predicted for inactive particles); the kicked ones drift the particle
     "vel_full": ((3,), np.float64),  # velocity after the last half kick: x += vel_full dt
@@ -54,6 +49,23 @@ FIELDS = {
     "decoupled": ((), np.bool_),
 }
 DEFAULTED = ("decoupled",)          # zero when an older checkpoint lacks them
+
+# the other accelerations and the potential, which only some runs have: they live in `extra`
+# where the integrator registers them (its gravity, mesh, modules); elsewhere the attribute is
+# an empty array, which the kernels read as zero
+OPTIONAL = {
+    "acc_grav": ((3,), np.float64),  # self-gravity, tree (short range in periodic boxes)
+    "acc_pm": ((3,), np.float64),   # self-gravity, long range (TreePM mesh)
+    "acc_ext": ((3,), np.float64),  # external (physics modules: potentials, driving), physical
+    "pot": ((), np.float64),        # gravitational potential of the last force pass
+}
+
+
+def _optional(name):
+    shape, dtype = OPTIONAL[name]
+    empty = np.zeros((0,) + shape, dtype)
+    return property(lambda self: self.extra.get(name, empty),
+                    doc=f"extra[{name!r}], or an empty array in a run without it")
 
 
 @dataclass
@@ -73,13 +85,8 @@ class Particles:
     div_v: np.ndarray
     curl_v: np.ndarray
     dAdt: np.ndarray
-    dhdt: np.ndarray
     v_sig: np.ndarray
     acc: np.ndarray
-    acc_grav: np.ndarray
-    acc_pm: np.ndarray
-    acc_ext: np.ndarray
-    pot: np.ndarray
     vel_full: np.ndarray
     A_full: np.ndarray
     time_bin: np.ndarray
@@ -87,6 +94,10 @@ class Particles:
     decoupled: np.ndarray
     extra: dict = field(default_factory=dict)   # scheme state and module fields, same length
     next_id: int = 0                            # the id of the next new particle (0: unset)
+    acc_grav = _optional("acc_grav")
+    acc_pm = _optional("acc_pm")
+    acc_ext = _optional("acc_ext")
+    pot = _optional("pot")
 
     @classmethod
     def empty(cls, n: int) -> "Particles":
@@ -122,6 +133,13 @@ class Particles:
     def arrays(self) -> dict:
         """The core arrays {name: array} (FIELDS order)."""
         return {name: getattr(self, name) for name in FIELDS}
+
+    def rows_of(self, name, rows) -> np.ndarray:
+        """An OPTIONAL field at rows (zeros in a run without it)."""
+        arr = getattr(self, name)
+        if arr.shape[0] == 0 and self.n:
+            return np.zeros((len(np.arange(self.n)[rows]),) + arr.shape[1:])
+        return arr[rows]
 
     def add_field(self, name, shape=(), dtype=np.float64) -> np.ndarray:
         """The extra array `name` (zeros of (n,) + shape when it is new)."""

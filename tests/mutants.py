@@ -56,8 +56,8 @@ MUTANTS = {
         "galsph/hydro/force.py", "((pr[_X, t] - Fi) * Qi * dWi + (xi - pr[_F, t]) * pr[_Q, t] * dWj)",
         "((pr[_X, t] + Fi) * Qi * dWi + (xi + pr[_F, t]) * pr[_Q, t] * dWj)", (L, H)),
     "P_bar = y^(1/gamma)": Mutant(
-        "galsph/hydro/psph.py", "P[i] = y[i] ** gamma\n        c[i] = math.sqrt(gamma * P[i] / rho_bar[i])\n        F[i]",
-        "P[i] = y[i] ** (1.0 / gamma)\n        c[i] = math.sqrt(gamma * P[i] / rho_bar[i])\n        F[i]", (L, H)),
+        "galsph/hydro/psph.py", "rho_bar[i] = y[i] / At\n        P[i] = y[i] ** gamma",
+        "rho_bar[i] = y[i] / At\n        P[i] = y[i] ** (1.0 / gamma)", (L, H)),
     "P-SPH weight x = m A^(1 - 1/gamma)": Mutant(
         "galsph/hydro/psph.py", "x[j] = mass[j] * A[j] ** (1.0 / gamma)",
         "x[j] = mass[j] * A[j] ** (1.0 - 1.0 / gamma)", (L, H)),
@@ -106,8 +106,8 @@ MUTANTS = {
         "            self._pm_close()\n",
         "            self._pm_close()\n            self._long_range()\n", ("tests/test_cosmo_ics.py",)),
     "wake-up: opening kick from the old half-kicked state": Mutant(
-        "galsph/integrator.py", "vel_full[i, k] = (vel[i, k] + acc[i, k] * fh",
-        "vel_full[i, k] = (vel_full[i, k] + acc[i, k] * fh", (T,)),
+        "galsph/integrator.py", "v = vel[i, k] + acc[i, k] * fh",
+        "v = vel_full[i, k] + acc[i, k] * fh", (T,)),
     "gravity softening support halved": Mutant(
         "galsph/gravity.py", "    if r >= h:\n        rinv = 1.0 / r\n",
         "    h = 0.5 * h\n    if r >= h:\n        rinv = 1.0 / r\n", ("tests/test_gravity.py",)),

@@ -12,12 +12,11 @@ import galsph
 PROBE = """
 import json, numpy as np
 import galsph
-from galsph.hydro import psph
-one = np.ones(1)
-F = np.zeros(1)
-psph.finish_density(one, 2 * one, one, one, one, one, one, 5 / 3, 3, np.ones(1, bool),
-                    np.zeros(1), np.zeros(1), np.zeros(1), F)
-print(json.dumps({"F": F[0], "hits": sum(psph.finish_density.stats.cache_hits.values()),
+from galsph.hydro import density
+lx = np.zeros((density.N_ROWS, 1))
+lx[density._R2, 0] = 0.25
+n, dn = density._number_sums(1.0, lx, 1, 0, 3, 1.0)
+print(json.dumps({"n": n, "hits": sum(density._number_sums.stats.cache_hits.values()),
                   "dir": galsph.NUMBA_CACHE_DIR, "file": galsph.__file__}))
 """
 
@@ -44,21 +43,21 @@ def _probe(root, cache):
 
 
 def test_an_edit_in_an_inlined_function_of_another_module_takes_effect(tmp_path):
-    """psph.finish_density inlines density.grad_h_factor: editing only density.py must change
-    what the (cached) finish_density computes, with no cache deleted by hand."""
+    """density._number_sums inlines kernels.w_and_dw: editing only kernels.py must change
+    what the (cached) _number_sums computes, with no cache deleted by hand."""
     pkg = _copy_package(tmp_path)
     cache = tmp_path / "cache"
     first = _probe(tmp_path, cache)
     assert Path(first["file"]).parent == pkg                   # the copy is what ran
-    # F = (H/(d n)) dy/dH / (1 + (H/(d n)) dn/dH) = 0.5 with H = n = dn/dH = 1, dy/dH = 2, d = 3
-    assert abs(first["F"] - 0.5) < 1e-15 and first["hits"] == 0
+    # one neighbour at q = r/H = 1/2 of the cubic kernel, sigma = 1: n = w(1/2) = 2 (1/2)^3 = 1/4
+    assert abs(first["n"] - 0.25) < 1e-15 and first["hits"] == 0
     again = _probe(tmp_path, cache)
     assert again["hits"] == 1 and again["dir"] == first["dir"]  # the cache is really used
-    density = pkg / "hydro" / "density.py"
-    src = density.read_text()
-    old = "return H * dy_dH / (dim * n) / z"
+    kernels = pkg / "kernels.py"
+    src = kernels.read_text()
+    old = "return 2.0 * t1 * t1 * t1 - 8.0 * t2 * t2 * t2, "
     assert src.count(old) == 1
-    density.write_text(src.replace(old, "return 2.0 * H * dy_dH / (dim * n) / z"))
+    kernels.write_text(src.replace(old, "return 4.0 * t1 * t1 * t1 - 16.0 * t2 * t2 * t2, "))
     edited = _probe(tmp_path, cache)
-    assert edited["F"] == 2 * first["F"] and edited["hits"] == 0
+    assert edited["n"] == 2 * first["n"] and edited["hits"] == 0
     assert edited["dir"] != first["dir"]

@@ -103,7 +103,7 @@ def test_grad_h_factor_is_the_derivative_of_y_along_the_h_constraint(scheme):
         p.h[:] = h0
         tree.refit(t, p.pos, p.h)
         hy.density(p, t, everyone, iterate_h=False)
-        fixed.append((p.extra["y"].copy(), p.extra["number"].copy()))
+        fixed.append((p.extra["y"].copy(), _brute_number(p, period, 3)[1].sum(1)))
         hy.density(p, t, everyone)
         solved.append(p.extra["y"].copy())
     dy_H = fixed[0][0] - fixed[1][0]

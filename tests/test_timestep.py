@@ -8,7 +8,7 @@ from galsph.coupling import Module
 from galsph.hydro import Hydro, HydroParams
 from galsph.ics.lattice import lattice
 from galsph.integrator import Integrator, StateError
-from galsph.particles import Particles
+from galsph.particles import OPTIONAL, Particles
 
 
 # -- the timeline --------------------------------------------------------------------------------
@@ -240,6 +240,12 @@ def test_state_check_finds_each_bad_field_and_kick_keeps_nan():
     args = lambda: (p.ptype, p.acc, p.acc_grav, p.acc_pm, p.acc_ext, p.pos, p.vel, p.vel_full,
                     p.dAdt, p.mass, p.A, p.A_full, p.h, p.rho_bar, p.P_bar)
     idx = np.arange(n)
+    assert p.acc_grav.shape == (0, 3) and state_ok(idx, *args())    # no gravity, PM, modules
+    p.vel[3, 1] = np.nan
+    assert not state_ok(idx, *args())
+    p.vel[3, 1] = 0.0
+    for name in OPTIONAL:                               # a run with gravity, PM and modules
+        p.add_field(name, *OPTIONAL[name])
     assert state_ok(idx, *args())
     for name, i, value in (("acc", 2, np.nan), ("acc_pm", 0, np.inf), ("acc_ext", 4, np.nan),
                            ("vel_full", 1, np.inf), ("h", 0, np.nan),

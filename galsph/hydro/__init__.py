@@ -73,8 +73,7 @@ class HydroError(RuntimeError):
 # the density sums, the grad-h factor, gradient and switch data, the force pass's outputs
 f8, i1 = np.float64, np.int8
 STATE_FIELDS = {
-    "number": ((), f8), "dn_dH": ((), f8), "rho_sum": ((), f8), "y": ((), f8),
-    "dy_dH": ((), f8), "grad": ((4,), f8), "h_status": ((), i1), "F": ((), f8),
+    "y": ((), f8), "h_status": ((), i1), "F": ((), f8),
     "shear2": ((), f8), "ddiv_dt": ((), f8), "R": ((), f8), "alpha_eff": ((), f8),
     "du_visc": ((), f8), "max_ngb_bin": ((), i1), "min_inactive_bin": ((), i1), "S": ((), f8),
     "x_density": ((), f8),
@@ -160,17 +159,12 @@ class Hydro:
             raise HydroError(f"smoothing length failed for {nbad} particle(s) (ids {ids}...): {why}",
                              parts.ids[bad])
         ia = np.flatnonzero(active)       # index arrays: cheap when few particles are active
-        self._finish(parts, active, ia)
+        self._finish(parts, active)
         if user_cap:
             s.F[capped] = 0.0
         if p.h_min > 0:                   # H held at h_min: no constraint, no grad-h term
             s.F[active & (parts.h <= p.h_min)] = 0.0
         s.x_density[:] = x                # the weights of this pass, reused by force()
-        parts.div_v[ia] = s.grad[ia, 0]
-        parts.curl_v[ia] = s.grad[ia, 1]
-        s.shear2[ia] = s.grad[ia, 2]
-        s.ddiv_dt[ia] = s.grad[ia, 3]
-        parts.dhdt[ia] = parts.h[ia] / p.dim * parts.div_v[ia]
         div, ddiv, v_sig, c, h = parts.div_v, s.ddiv_dt, parts.v_sig, parts.c, parts.h
         if frame is not None:               # physical gradients, speeds and lengths
             div, ddiv = self.physical_div_v(parts, frame), ddiv + p.dim * frame.H_dot
@@ -193,32 +187,33 @@ class Hydro:
         neighbours changed: a star spawned (less mass), gas converted or (de)coupled.  The
         velocity gradients, the viscosity switch and H keep the values of their last pass."""
         s = self.state(parts)
-        x = self._sums(parts, tree, sel, np.inf, parts.vel, parts.acc)
         ia = np.flatnonzero(sel)
         F = s.F[ia]
-        self._finish(parts, sel, ia)
+        x = self._sums(parts, tree, sel, np.inf, parts.vel, parts.acc, gradients=False)
+        self._finish(parts, sel)
         s.F[ia] = np.where(F == 0.0, 0.0, s.F[ia])     # capped H: still no grad-h term
         s.x_density[ia] = x[ia]           # their weights now (thermal_energy: y of these weights)
 
-    def _sums(self, parts, tree, sel, tol, vel, acc):
+    def _sums(self, parts, tree, sel, tol, vel, acc, gradients=True):
         """The neighbour sums of the gas sel (H iterated to tol; inf: at the present H) over
-        the seen gas; returns the weights x they used."""
+        the seen gas: rho, y, F and (with gradients) div v, |curl v|, S:S, d(div v)/dt;
+        returns the weights x they used."""
         p = self.p
         s = self.state(parts)
         x = self.scheme.weights(parts.mass, parts.A, p.gamma)
         solve_h_and_sums(*walk_args(tree, sel), parts.pos, vel, acc, parts.mass, x,
                          parts.h, sel, self.period, p.dim, self.kid, self.sigma, self.kappa,
                          p.n_ngb, tol, p.h_min, self.h_max, p.h_max_iterations,
-                         s.number, s.dn_dH, s.rho_sum, s.y, s.dy_dH, s.grad, s.h_status,
-                         p.viscosity == "cullen-dehnen", parts.neighbour_mask())
+                         (parts.rho, s.y, s.F, parts.div_v, parts.curl_v, s.shear2, s.ddiv_dt),
+                         gradients, s.h_status, p.viscosity == "cullen-dehnen",
+                         parts.neighbour_mask())
         return x
 
-    def _finish(self, parts, sel, ia):
-        """rho, P_bar, rho_bar, c and F of the gas sel from its sums."""
+    def _finish(self, parts, sel):
+        """P_bar, rho_bar and c of the gas sel from its sums."""
         p, s = self.p, self.state(parts)
-        parts.rho[ia] = s.rho_sum[ia]
-        self.scheme.finish_density(s.y, s.dy_dH, s.number, s.dn_dH, s.rho_sum, parts.A, parts.h,
-                                   p.gamma, p.dim, sel, parts.P_bar, parts.rho_bar, parts.c, s.F)
+        self.scheme.finish_density(s.y, parts.rho, parts.A, p.gamma, sel, parts.P_bar,
+                                   parts.rho_bar, parts.c)
 
     def physical_div_v(self, parts, frame):
         """div_r v = div_x u + d H (comoving; the module docstring)."""

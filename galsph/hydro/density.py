@@ -13,7 +13,9 @@ At the converged H_i one more sweep accumulates
 
 (x_j the scheme's weight: m_j A_j^(1/gamma) for pressure-entropy, m_j for density-entropy;
 E, Bv, Ba give the least-squares velocity and acceleration gradients V = Bv E^-1, G = Ba E^-1,
-reduced at once to div v, |curl v|, S:S and d(div v)/dt for the viscosity switches).
+reduced at once to div v, |curl v|, S:S and d(div v)/dt for the viscosity switches) and keeps
+rho, y, the grad-h factor F_i(n, dn/dH, dy/dH) and the four gradient estimates: the other sums
+live only in registers.
 """
 from __future__ import annotations
 
@@ -97,9 +99,9 @@ def _number_sums(H, lx, m, kernel, dim, sigma):
 
 
 @njit(cache=True)
-def _final_sums(i, lx, m, h, vel, acc, kernel, dim, sigma, with_acc,
-                n_out, dn_out, rho_out, y_out, dy_out, grad_out, M):
-    """All density-pass sums of particle i at H = h[i] over the local list; returns (n, dn/dH)."""
+def _final_sums(i, lx, m, h, vel, acc, kernel, dim, sigma, with_acc, out, with_grad, M):
+    """All density-pass sums of particle i at H = h[i] over the local list into out = (rho, y,
+    F, and if with_grad div v, |curl v|, S:S, d(div v)/dt); returns (n, dn/dH)."""
     H = h[i]
     hinv = 1.0 / H
     norm = sigma * hinv ** dim
@@ -165,11 +167,11 @@ def _final_sums(i, lx, m, h, vel, acc, kernel, dim, sigma, with_acc,
             azx += dw_ * wx
             azy += dw_ * wy
             azz += dw_ * wz
-    n_out[i] = n
-    dn_out[i] = dn
-    rho_out[i] = rho
-    y_out[i] = y
-    dy_out[i] = dy
+    out[0][i] = rho
+    out[1][i] = y
+    out[2][i] = grad_h_factor(H, n, dn, dy, dim)
+    if not with_grad:
+        return n, dn
     E = M[0]
     E[0, 0] = exx
     E[1, 1] = eyy
@@ -198,10 +200,10 @@ def _final_sums(i, lx, m, h, vel, acc, kernel, dim, sigma, with_acc,
     B[2, 1] = azy
     B[2, 2] = azz
     div, curl, s2, ddiv = gradient_estimates(M[0], M[1], M[2], dim, M[3], M[4], M[5])
-    grad_out[i, 0] = div
-    grad_out[i, 1] = curl
-    grad_out[i, 2] = s2
-    grad_out[i, 3] = ddiv
+    out[3][i] = div
+    out[4][i] = curl
+    out[5][i] = s2
+    out[6][i] = ddiv
     return n, dn
 
 
@@ -209,9 +211,10 @@ def _final_sums(i, lx, m, h, vel, acc, kernel, dim, sigma, with_acc,
 def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                      pos, vel, acc, mass, x, h, active, period,
                      dim, kernel, sigma, kappa, n_ngb, tol, h_min, h_max, max_iter,
-                     n_out, dn_out, rho_out, y_out, dy_out, grad_out, status, with_acc, gas):
+                     out, with_grad, status, with_acc, gas):
     """Iterate H_i to kappa_d H^d n_i = N_ngb for active particles, then accumulate the sums
-    over the neighbours j with gas[j] (and i itself)."""
+    over the neighbours j with gas[j] (and i itself) into out = (rho, y, F, div v, |curl v|,
+    S:S, d(div v)/dt), the last four only if with_grad."""
     for gi in prange(groups.shape[0]):
         group = groups[gi]
         s = tstart[group]
@@ -266,8 +269,7 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                         # first try: all sums at once, kept if H is already converged
                         h[i] = H
                         n, dn = _final_sums(i, lx, nl, h, vel, acc, kernel, dim, sigma,
-                                            with_acc, n_out, dn_out, rho_out, y_out, dy_out,
-                                            grad_out, M)
+                                            with_acc, out, with_grad, M)
                     else:
                         n, dn = _number_sums(H, lx, nl, kernel, dim, sigma)
                     N = kappa * H ** dim * n
@@ -309,7 +311,7 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
                     todo[k] = False
                     if not fresh:
                         _final_sums(i, lx, nl, h, vel, acc, kernel, dim, sigma, with_acc,
-                                    n_out, dn_out, rho_out, y_out, dy_out, grad_out, M)
+                                    out, with_grad, M)
             if need == 0.0:
                 break
             radius = 1.1 * need

@@ -21,8 +21,6 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .density import grad_h_factor
-
 NAME = "pressure-entropy"
 
 
@@ -36,8 +34,8 @@ def weights(mass, A, gamma):
 
 
 @njit(cache=True, parallel=True)
-def finish_density(y, dy_dH, n, dn_dH, rho, A, h, gamma, dim, active, P, rho_bar, c, F):
-    """P_bar = y^gamma, rho_bar = y / A^(1/gamma), c, and the grad-h factor F_i."""
+def finish_density(y, rho, A, gamma, active, P, rho_bar, c):
+    """P_bar = y^gamma, rho_bar = y / A^(1/gamma), c."""
     for i in prange(y.shape[0]):
         if not active[i]:
             continue
@@ -45,7 +43,6 @@ def finish_density(y, dy_dH, n, dn_dH, rho, A, h, gamma, dim, active, P, rho_bar
         rho_bar[i] = y[i] / At
         P[i] = y[i] ** gamma
         c[i] = math.sqrt(gamma * P[i] / rho_bar[i])
-        F[i] = grad_h_factor(h[i], n[i], dn_dH[i], dy_dH[i], dim)
 
 
 @njit(cache=True, parallel=True)

@@ -13,8 +13,6 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .density import grad_h_factor
-
 NAME = "density-entropy"
 
 
@@ -24,15 +22,14 @@ def weights(mass, A, gamma):
 
 
 @njit(cache=True, parallel=True)
-def finish_density(y, dy_dH, n, dn_dH, rho, A, h, gamma, dim, active, P, rho_bar, c, F):
-    """P = A rho^gamma, rho_bar = rho (the thermodynamic density), c, and F_i."""
+def finish_density(y, rho, A, gamma, active, P, rho_bar, c):
+    """P = A rho^gamma, rho_bar = rho (the thermodynamic density), c."""
     for i in prange(y.shape[0]):
         if not active[i]:
             continue
         rho_bar[i] = rho[i]
         P[i] = A[i] * rho[i] ** gamma
         c[i] = math.sqrt(gamma * P[i] / rho[i])
-        F[i] = grad_h_factor(h[i], n[i], dn_dH[i], dy_dH[i], dim)
 
 
 def coupling_weights(x, y, gamma):
