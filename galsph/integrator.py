@@ -953,12 +953,7 @@ class Integrator:
     def _sort_and_build(self):
         """Wrap periodic positions, Morton sort (the store and the scheme state), build the tree."""
         p = self.parts
-        for k in range(3):
-            L = self.period[k]
-            if L > 0:
-                x = p.pos[:, k]
-                np.mod(x, L, out=x)
-                x[x >= L] -= L
+        treemod.wrap_periodic(p.pos, self.period)
         p.reorder(treemod.sort_order(p.pos, self.period))
         self.tree = treemod.build(p.pos, p.h, self.period)
 

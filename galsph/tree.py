@@ -63,6 +63,19 @@ def morton_keys(pos, lo, size):
     return keys
 
 
+@njit(cache=True, parallel=True)
+def wrap_periodic(pos, period):
+    """x = x mod L in [0, L) on the periodic axes (L > 0), in place."""
+    for i in prange(pos.shape[0]):
+        for k in range(3):
+            L = period[k]
+            if L > 0.0:
+                x = pos[i, k] % L
+                if x >= L:                  # -tiny % L rounds to L
+                    x -= L
+                pos[i, k] = x
+
+
 def sort_order(pos: np.ndarray, period: np.ndarray) -> np.ndarray:
     """Stable Morton-order permutation of the particles (deterministic, thread-independent)."""
     lo, size = _root_cube(pos, period)
