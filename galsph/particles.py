@@ -156,8 +156,24 @@ class Particles:
             self.extra[name] = f(arr)
 
     def reorder(self, order: np.ndarray) -> None:
-        """Permute every array by `order` (a stable sort index)."""
-        self._apply(lambda a: np.take(a, order, axis=0))
+        """Permute every array by `order` (a stable sort index), in place over the span of rows
+        that move (none, after a step in which no particle changed places)."""
+        moved = np.flatnonzero(order != np.arange(order.shape[0]))
+        if moved.size == 0:
+            return
+        lo, hi = int(moved[0]), int(moved[-1]) + 1
+        span = order[lo:hi]                 # a permutation of lo..hi-1
+        done = set()
+
+        def permuted(a):
+            if id(a) in done:               # one array under two names: permuted once
+                return a
+            if not a.flags.writeable:
+                return np.take(a, order, axis=0)
+            a[lo:hi] = np.take(a, span, axis=0)
+            done.add(id(a))
+            return a
+        self._apply(permuted)
 
     def remove(self, rows) -> None:
         """Drop the particles at rows (index array or mask); the others keep every field."""

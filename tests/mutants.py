@@ -150,6 +150,12 @@ MUTANTS = {
     "neighbour box gap measured from its low side on x": Mutant(
         "galsph/tree.py", "gx = max(lb[l, 0] - xi, 0.0, xi - lb[l, 3])",
         "gx = max(lb[l, 0] - xi, 0.0, xi - lb[l, 0])", ("tests/test_tree.py", H)),
+    "re-sort leaves the last moved row out of its span": Mutant(
+        "galsph/particles.py", "lo, hi = int(moved[0]), int(moved[-1]) + 1",
+        "lo, hi = int(moved[0]), int(moved[-1])", ("tests/test_tree.py",)),
+    "external acceleration dropped from the closing kick": Mutant(
+        "galsph/integrator.py", "                if ext:\n                    v += acc_ext[i, k] * fe\n                vel_full[i, k] = v\n                if pm:",
+        "                vel_full[i, k] = v\n                if pm:", (T, "tests/test_physics.py")),
     "Hernquist field with (r + a)^3": Mutant(
         "physics/potentials.py", "f = -GM / (r * (r + a) ** 2)", "f = -GM / (r * (r + a) ** 3)",
         (P,)),

@@ -74,3 +74,24 @@ def test_sort_is_stable_and_deterministic():
     assert np.array_equal(o1, o2)
     dup = o1[np.isin(o1, np.arange(100, 200))]
     assert np.all(np.diff(dup) > 0)
+
+
+def test_reorder_permutes_every_array_of_the_store_once():
+    """The Morton re-sort permutes in place only the span of rows that move: every core and
+    extra array, one array under two names once, a read-only one by a copy."""
+    from galsph.particles import Particles
+    rng = np.random.default_rng(5)
+    n = 1000
+    p = Particles.gas(rng.random((n, 3)), rng.random((n, 3)), rng.random(n))
+    p.extra["x"] = rng.random((n, 2))
+    p.extra["same"] = p.mass
+    p.extra["ro"] = np.broadcast_to(np.arange(n, dtype=float), (n,))
+    local = np.arange(n)
+    local[100:200] = rng.permutation(np.arange(100, 200))
+    local[[500, 501]] = [501, 500]
+    for order in (local, rng.permutation(n), np.arange(n)):
+        before = {k: v.copy() for k, v in list(p.arrays().items()) + list(p.extra.items())}
+        p.reorder(order)
+        for k, v in list(p.arrays().items()) + list(p.extra.items()):
+            np.testing.assert_array_equal(v, before[k][order], err_msg=k)
+        assert p.extra["same"] is p.mass

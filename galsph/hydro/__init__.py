@@ -236,7 +236,9 @@ class Hydro:
         track = bool(bins.size) and bool(bins.min() != bins.max())
         Z = self.scheme.coupling_weights(x, s.y, p.gamma)
         with np.errstate(invalid="ignore", divide="ignore"):   # 0/0 for non-gas, never read
-            Q = x * parts.P_bar / s.y ** 2
+            Q = x * parts.P_bar               # x P / y^2 without temporaries
+            Q /= s.y
+            Q /= s.y
         if p.conductivity > 0:
             u = parts.A * parts.rho_bar ** (p.gamma - 1.0) / (p.gamma - 1.0)
         else:
