@@ -13,7 +13,7 @@ For each thread count the codes run alternately, --repeat times each (this machi
 drifts by +-25 %: compare the best of each).  Reported per run: particle updates per second over every
 step but the first (SWIFT: the Updates and Wall-clock columns of its timesteps.txt; galsph:
 the active and wall columns of timesteps.csv; the first step of each holds one-off work), the
-whole process's wall time, its peak memory (ru_maxrss of the child) and L1(rho) = mean |rho -
+whole process's wall time, its peak memory (the code's own ru_maxrss) and L1(rho) = mean |rho -
 rho_exact| over 0.5 < x < 1.5 at --t-end.  galsph runs with a warm numba cache (one extra run
 fills it first).
 """
@@ -103,17 +103,31 @@ InitialConditions:
 """
 
 
+# Linux carries a process's peak RSS across fork and exec: a child of this (large) process
+# would report at least this process's size.  So a fresh small interpreter forks the code and
+# writes the code's own ru_maxrss (KiB) to the file argv[1], then exits with its status.
+PEAK_OF = """import os, sys
+pid = os.fork()
+if pid == 0:
+    os.execvp(sys.argv[2], sys.argv[2:])
+_, status, usage = os.wait4(pid, 0)
+open(sys.argv[1], "w").write(str(usage.ru_maxrss))
+sys.exit(os.waitstatus_to_exitcode(status))
+"""
+
+
 def run_child(cmd, cwd, env):
-    """Run cmd; returns (wall seconds, peak RSS in MB)."""
+    """Run cmd; returns (wall seconds, its peak RSS in MB)."""
+    peak = Path(cwd) / "peak_rss_kib.txt"
     w = time.perf_counter()
     with open(Path(cwd) / "stdout.txt", "w") as out:
-        proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=out, stderr=subprocess.STDOUT)
-        _, status, usage = os.wait4(proc.pid, 0)
+        code = subprocess.run([sys.executable, "-c", PEAK_OF, str(peak), *cmd], cwd=cwd,
+                              env=env, stdout=out, stderr=subprocess.STDOUT).returncode
     wall = time.perf_counter() - w
-    if os.waitstatus_to_exitcode(status) != 0:
-        sys.exit(f"bench/swift_sod.py: {' '.join(cmd)} failed (exit "
-                 f"{os.waitstatus_to_exitcode(status)}); see {cwd}/stdout.txt")
-    return wall, usage.ru_maxrss / 1024.0
+    if code != 0:
+        sys.exit(f"bench/swift_sod.py: {' '.join(cmd)} failed (exit {code}); see "
+                 f"{cwd}/stdout.txt")
+    return wall, int(peak.read_text()) / 1024.0
 
 
 def l1_rho(pos, rho, t, s):

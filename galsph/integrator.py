@@ -78,6 +78,20 @@ def _span(K, dK, x0, dx, row, lo, hi):
     return table_value(K, dK, x0, dx, row, hi) - table_value(K, dK, x0, dx, row, lo)
 
 
+@njit(cache=True, inline="always")
+def _kicked(v, i, k, acc, fh, acc_grav, fg, acc_pm, f_pm, acc_ext, fe, g, pm, ext):
+    """v + acc fh + acc_grav fg + acc_pm f_pm + acc_ext fe, component k of particle i (the
+    terms whose flag g, pm, ext is off left out)."""
+    v += acc[i, k] * fh
+    if g:
+        v += acc_grav[i, k] * fg
+    if pm:
+        v += acc_pm[i, k] * f_pm
+    if ext:
+        v += acc_ext[i, k] * fe
+    return v
+
+
 @njit(cache=True, parallel=True)
 def drift_predict(pos, vel, vel_full, acc, acc_grav, acc_pm, acc_ext, A, A_full, dAdt, h, div_v,
                   gas, ti_begin, time_bin, t_next, t_a, T, ticks, drift, ddt, dim, comoving,
@@ -106,14 +120,8 @@ def drift_predict(pos, vel, vel_full, acc, acc_grav, acc_pm, acc_ext, A, A_full,
             fh = fg = fe = fA = t_next - t_mid
         for k in range(3):
             pos[i, k] += vel_full[i, k] * drift
-            v = vel_full[i, k] + acc[i, k] * fh
-            if g:
-                v += acc_grav[i, k] * fg
-            if pm:
-                v += acc_pm[i, k] * f_pm
-            if ext:
-                v += acc_ext[i, k] * fe
-            vel[i, k] = v
+            vel[i, k] = _kicked(vel_full[i, k], i, k, acc, fh, acc_grav, fg, acc_pm, f_pm,
+                                acc_ext, fe, g, pm, ext)
         if gas[i]:
             A[i] = max(A_full[i] + dAdt[i] * fA, 0.5 * A_full[i])
             h[i] *= math.exp(min(max(div_v[i] * ddt / dim, -0.7), 0.7))
@@ -149,15 +157,10 @@ def kick(idx, time_bin, ti_begin, t_a, T, ticks, comoving, K, dK, x0, dx, vel, v
             fh = fg = fe = fA = half
         if close:
             for k in range(3):
-                v = vel_full[i, k] + acc[i, k] * fh
-                if g:
-                    v += acc_grav[i, k] * fg
-                if ext:
-                    v += acc_ext[i, k] * fe
+                v = _kicked(vel_full[i, k], i, k, acc, fh, acc_grav, fg, acc_pm, f_pm, acc_ext,
+                            fe, g, False, ext)
                 vel_full[i, k] = v
-                if pm:
-                    v += acc_pm[i, k] * f_pm
-                vel[i, k] = v
+                vel[i, k] = v + acc_pm[i, k] * f_pm if pm else v
             a = A_full[i] + dAdt[i] * fA
             if a < 0.5 * A_full[i]:             # comparisons keep a NaN for check_state
                 a = 0.5 * A_full[i]
@@ -167,14 +170,8 @@ def kick(idx, time_bin, ti_begin, t_a, T, ticks, comoving, K, dK, x0, dx, vel, v
             A[i] = a
         else:
             for k in range(3):
-                v = vel[i, k] + acc[i, k] * fh
-                if g:
-                    v += acc_grav[i, k] * fg
-                if pm:
-                    v += acc_pm[i, k] * f_pm
-                if ext:
-                    v += acc_ext[i, k] * fe
-                vel_full[i, k] = v
+                vel_full[i, k] = _kicked(vel[i, k], i, k, acc, fh, acc_grav, fg, acc_pm, f_pm,
+                                         acc_ext, fe, g, pm, ext)
             a = A[i] + dAdt[i] * fA
             if a < 0.5 * A[i]:
                 a = 0.5 * A[i]

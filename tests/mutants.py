@@ -106,8 +106,8 @@ MUTANTS = {
         "            self._pm_close()\n",
         "            self._pm_close()\n            self._long_range()\n", ("tests/test_cosmo_ics.py",)),
     "wake-up: opening kick from the old half-kicked state": Mutant(
-        "galsph/integrator.py", "v = vel[i, k] + acc[i, k] * fh",
-        "v = vel_full[i, k] + acc[i, k] * fh", (T,)),
+        "galsph/integrator.py", "vel_full[i, k] = _kicked(vel[i, k], i, k,",
+        "vel_full[i, k] = _kicked(vel_full[i, k], i, k,", (T,)),
     "gravity softening support halved": Mutant(
         "galsph/gravity.py", "    if r >= h:\n        rinv = 1.0 / r\n",
         "    h = 0.5 * h\n    if r >= h:\n        rinv = 1.0 / r\n", ("tests/test_gravity.py",)),
@@ -154,8 +154,8 @@ MUTANTS = {
         "galsph/particles.py", "lo, hi = int(moved[0]), int(moved[-1]) + 1",
         "lo, hi = int(moved[0]), int(moved[-1])", ("tests/test_tree.py",)),
     "external acceleration dropped from the closing kick": Mutant(
-        "galsph/integrator.py", "                if ext:\n                    v += acc_ext[i, k] * fe\n                vel_full[i, k] = v\n                if pm:",
-        "                vel_full[i, k] = v\n                if pm:", (T, "tests/test_physics.py")),
+        "galsph/integrator.py", "acc_ext,\n                            fe, g, False, ext)",
+        "acc_ext,\n                            fe, g, False, False)", (T, P)),
     "Hernquist field with (r + a)^3": Mutant(
         "physics/potentials.py", "f = -GM / (r * (r + a) ** 2)", "f = -GM / (r * (r + a) ** 3)",
         (P,)),
