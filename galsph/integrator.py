@@ -81,7 +81,8 @@ def _span(K, dK, x0, dx, row, lo, hi):
 @njit(cache=True, inline="always")
 def _kicked(v, i, k, acc, fh, acc_grav, fg, acc_pm, f_pm, acc_ext, fe, g, pm, ext):
     """v + acc fh + acc_grav fg + acc_pm f_pm + acc_ext fe, component k of particle i (the
-    terms whose flag g, pm, ext is off left out)."""
+    terms whose flag g, pm, ext is off left out): the drift's and kicks' velocity updates, the
+    gradient field's rate and the state check's sum."""
     v += acc[i, k] * fh
     if g:
         v += acc_grav[i, k] * fg
@@ -188,14 +189,8 @@ def gradient_fields(vel, acc, acc_grav, acc_pm, acc_ext, f_v, f_h, f_g, f_e, f_u
     for i in prange(vel.shape[0]):
         for k in range(3):
             u[i, k] = f_v * vel[i, k]
-            a = f_h * acc[i, k] + f_u * u[i, k]
-            if g:
-                a += f_g * acc_grav[i, k]
-            if pm:
-                a += f_g * acc_pm[i, k]
-            if ext:
-                a += f_e * acc_ext[i, k]
-            dudt[i, k] = a
+            dudt[i, k] = _kicked(f_u * u[i, k], i, k, acc, f_h, acc_grav, f_g, acc_pm, f_g,
+                                 acc_ext, f_e, g, pm, ext)
 
 
 @njit(cache=True)
@@ -208,13 +203,8 @@ def state_ok(idx, ptype, acc, acc_grav, acc_pm, acc_ext, pos, vel, vel_full, dAd
         i = idx[t]
         s = dAdt[i] + mass[i] + A[i] + A_full[i] + h[i] + rho_bar[i] + P_bar[i]
         for k in range(3):
-            s += acc[i, k] + pos[i, k] + vel[i, k] + vel_full[i, k]
-            if g:
-                s += acc_grav[i, k]
-            if pm:
-                s += acc_pm[i, k]
-            if ext:
-                s += acc_ext[i, k]
+            s = _kicked(s + pos[i, k] + vel[i, k] + vel_full[i, k], i, k, acc, 1.0, acc_grav,
+                        1.0, acc_pm, 1.0, acc_ext, 1.0, g, pm, ext)
         if not np.isfinite(s):          # an inf, a NaN, or an overflow of the sum: look closer
             return False
         if ptype[i] == 0 and not (A[i] > 0.0 and rho_bar[i] > 0.0):

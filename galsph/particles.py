@@ -138,7 +138,7 @@ class Particles:
         """An OPTIONAL field at rows (zeros in a run without it)."""
         arr = getattr(self, name)
         if arr.shape[0] == 0 and self.n:
-            return np.zeros((len(np.arange(self.n)[rows]),) + arr.shape[1:])
+            return np.zeros((self.n,) + arr.shape[1:])[rows]
         return arr[rows]
 
     def add_field(self, name, shape=(), dtype=np.float64) -> np.ndarray:
