@@ -32,7 +32,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-import unyt
 from numba import njit, prange
 
 from galsph import units
@@ -64,13 +63,12 @@ SCHEMA = {
 
 X_H = 0.76                            # hydrogen mass fraction (yt's GADGET frontend assumes it)
 Y_HE = (1.0 - X_H) / (4.0 * X_H)      # He nuclei per H nucleus
-M_H = float(unyt.mh.in_cgs().value)   # hydrogen atom mass (yt's mp), g
-K_B = float(unyt.kb.in_cgs().value)
+M_H = units.M_H_CGS                   # hydrogen atom mass (yt's mp), g
+K_B = units.K_B_CGS
 T_CMB0 = 2.7255                       # K (Fixsen 2009)
 # Compton cooling off the CMB, 4 sigma_T a_rad k_B T_CMB0^4 / (m_e c) (KWH: 5.65e-36)
-COMPTON = float((4.0 * unyt.physical_constants.sigma_thompson
-                 * (4.0 * unyt.physical_constants.stefan_boltzmann_constant / unyt.c)
-                 * unyt.kb * (T_CMB0 * unyt.K) ** 4 / (unyt.me * unyt.c)).in_cgs().value)
+COMPTON = (4.0 * units.SIGMA_T_CGS * (4.0 * units.SIGMA_SB_CGS / units.C_CGS) * K_B
+           * T_CMB0 ** 4 / (units.M_E_CGS * units.C_CGS))
 LOG_T_MIN, LOG_T_MAX, N_T = 1.0, 9.0, 8001   # 0.001 dex
 RATE_FLOOR = 1e-30                    # UV rates below this are zero (placeholders in tables)
 DATA = Path(__file__).parent / "data"

@@ -20,7 +20,6 @@ the span as a_begin/a_end or z_begin/z_end.
 from __future__ import annotations
 
 import numpy as np
-from astropy.cosmology import LambdaCDM
 from numba import njit
 
 from galsph.config import Key
@@ -62,6 +61,14 @@ def span(section) -> tuple[float, float]:
     return a_begin, a_end
 
 
+def lambda_cdm(Omega0, OmegaLambda, OmegaBaryon, HubbleParam, radiation):
+    """astropy's LambdaCDM for GADGET's parameters (imported here: astropy takes 2 s and
+    100 MB, which a run in physical time need not pay)."""
+    from astropy.cosmology import LambdaCDM
+    return LambdaCDM(H0=100.0 * HubbleParam, Om0=Omega0, Ode0=OmegaLambda, Ob0=OmegaBaryon,
+                     Tcmb0=T_CMB if radiation else 0.0)
+
+
 def from_config(section, ctx):
     """The Comoving service of an on section (ctx: "gamma", "dim"), else None."""
     if not section["on"]:
@@ -73,9 +80,8 @@ def from_config(section, ctx):
         raise ValueError(f"OmegaBaryon = {section['OmegaBaryon']:g}: must be <= Omega0 = "
                          f"{section['Omega0']:g}")
     a_begin, a_end = span(section)
-    model = LambdaCDM(H0=100.0 * section["HubbleParam"], Om0=section["Omega0"],
-                      Ode0=section["OmegaLambda"], Ob0=section["OmegaBaryon"],
-                      Tcmb0=T_CMB if section["radiation"] else 0.0)
+    model = lambda_cdm(section["Omega0"], section["OmegaLambda"], section["OmegaBaryon"],
+                       section["HubbleParam"], section["radiation"])
     with np.errstate(invalid="ignore"):
         E = model.efunc(1.0 / np.geomspace(a_begin, a_end, 64) - 1.0)
     if not np.all(np.isfinite(E) & (E > 0)):
@@ -127,8 +133,7 @@ class Comoving:
                         radiation=False, powers=(0.0, 1.0, 2.0), n=4096):
         """GADGET's parameters; radiation adds photons and massless neutrinos for T_CMB (and
         then Omega_k = 1 - Omega0 - OmegaLambda - Omega_r)."""
-        model = LambdaCDM(H0=100.0 * HubbleParam, Om0=Omega0, Ode0=OmegaLambda,
-                          Ob0=OmegaBaryon, Tcmb0=T_CMB if radiation else 0.0)
+        model = lambda_cdm(Omega0, OmegaLambda, OmegaBaryon, HubbleParam, radiation)
         return cls(model, H0, a_begin, a_end, powers, n)
 
     @property
