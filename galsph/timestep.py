@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .tree import candidate_buffers, collect_candidates, runs_in_reach, separation
+from .tree import SYMMETRIC, candidate_buffers, collect_candidates, runs_in_reach, separation
 
 MAX_DEPTH = 56                      # ticks per segment 2^56; bins 0 .. MAX_BIN
 MAX_BIN = MAX_DEPTH - 1
@@ -123,9 +123,9 @@ def _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g, pos, h,
     cj, cx, lr, lb, runs = candidate_buffers()
     if radius == 0.0:
         return cj, cx, 0, True, lr, lb, 0, runs
-    cj, cx, nc, exact, lr, lb, runs, nb = collect_candidates(tstart, tcount, first, nchild, tlo,
-                                                             thi, thmax, g, radius, True, period,
-                                                             pos, h, cj, cx, gas, lr, lb, runs)
+    cj, cx, nc, exact, lr, lb, runs, nb = collect_candidates(
+        tstart, tcount, first, nchild, tlo, thi, thmax, g, radius, SYMMETRIC, period, pos, h, cj,
+        cx, gas, lr, lb, runs)
     return cj, cx, nc, exact, lr, lb, nb, runs
 
 

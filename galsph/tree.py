@@ -19,6 +19,9 @@ import numpy as np
 from numba import njit, prange
 
 MAX_LEVEL = 21
+# the `symmetric` flag of collect_candidates as numpy bools: a literal True or False would make
+# numba compile it (and gather_ranges) once for each, 7 s of a cold start
+SYMMETRIC, NOT_SYMMETRIC = np.bool_(True), np.bool_(False)
 BOX_SIZE = 16                # candidates per pruning box at most (a leaf holds up to leaf_size)
 
 
@@ -277,9 +280,8 @@ def box_gap2(lo1, hi1, lo2, hi2, period):
     for d in range(3):
         dc = abs(0.5 * (lo1[d] + hi1[d]) - 0.5 * (lo2[d] + hi2[d]))
         L = period[d]
-        if L > 0.0:
-            dc -= L * np.floor(dc / L + 0.5)
-            dc = abs(dc)
+        if L > 0.0 and dc > 0.5 * L:      # both centres lie in [0, L): dc < L
+            dc = L - dc
         g = dc - 0.5 * (hi1[d] - lo1[d]) - 0.5 * (hi2[d] - lo2[d])
         if g > 0.0:
             d2 += g * g
@@ -324,7 +326,7 @@ def gather_ranges(tree_start, tree_count, first, nchild, tlo, thi, thmax,
     stack = np.empty(64 * 8, np.int64)
     stack[0] = 0
     sp = 1
-    nr = 0
+    nr = np.int64(0)     # (a literal 0 would compile _grown once more for it)
     lo1 = tlo[node]
     hi1 = thi[node]
     while sp > 0:
@@ -347,7 +349,10 @@ def gather_ranges(tree_start, tree_count, first, nchild, tlo, thi, thmax,
                 sh = 0.0
                 if L > 0.0:
                     dc = 0.5 * (tlo[k, d] + thi[k, d]) - 0.5 * (lo1[d] + hi1[d])
-                    sh = -L * np.floor(dc / L + 0.5)
+                    if dc >= 0.5 * L:             # |dc| < L (centres in [0, L))
+                        sh = -L
+                    elif dc < -0.5 * L:
+                        sh = L
                     span = abs(dc + sh) + 0.5 * (thi[k, d] - tlo[k, d]) + 0.5 * (hi1[d] - lo1[d])
                     if span >= 0.5 * L:
                         exact = 0.0
@@ -479,6 +484,20 @@ def runs_in_reach(lr, lb, nb, xi, yi, zi, R2, symmetric, exact, runs):
         runs[q, 1] = b
         q += 1
     return q
+
+
+@njit(cache=True, inline="always")
+def chunk_bounds(c, n_chunks, n):
+    """Items [lo, hi) of chunk c of n_chunks."""
+    return c * n // n_chunks, (c + 1) * n // n_chunks
+
+
+@njit(cache=True, inline="always")
+def n_chunks(n_groups):
+    """Chunks of walk groups for a parallel neighbour pass, each with one set of scratch buffers
+    (allocating them per group costs ~8 % of a pass): ~32 groups each, and at least 64 chunks
+    (one group each when fewer) so that the threads share them evenly."""
+    return min(n_groups, max(64, n_groups // 32))
 
 
 @njit(cache=True)

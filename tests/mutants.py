@@ -75,8 +75,8 @@ MUTANTS = {
         "galsph/hydro/force.py", "(xi - pr[_F, t]) * pr[_Q, t] * dWj",
         "(xi - pr[_F, t]) * Qi * dWj", (L, H)),
     "P-SPH entropy rate without S_k": Mutant(
-        "galsph/hydro/psph.py", "dAt = du / (y ** (gamma - 1.0) / (gamma - 1.0) + S)",
-        "dAt = du / (y ** (gamma - 1.0) / (gamma - 1.0))", (L, H)),
+        "galsph/hydro/psph.py", "dAt = du[i] / (y[i] ** (gamma - 1.0) / (gamma - 1.0) + S[i])",
+        "dAt = du[i] / (y[i] ** (gamma - 1.0) / (gamma - 1.0))", (L, H)),
     "P-SPH u -> A with rho_bar^gamma": Mutant(
         "galsph/hydro/psph.py", "return (gamma - 1.0) * u / rho_bar ** (gamma - 1.0)",
         "return (gamma - 1.0) * u / rho_bar ** gamma", (H,)),
@@ -147,6 +147,11 @@ MUTANTS = {
     "neighbour boxes skipped by H_i alone in the symmetric scans": Mutant(
         "galsph/tree.py", "if g2 >= R2 and (not symmetric or g2 >= lb[l, 6]):", "if g2 >= R2:",
         ("tests/test_tree.py", H)),
+    "h bisection brackets carried over from the previous group of a chunk": Mutant(
+        "galsph/hydro/density.py", "                hi_b[i - s] = np.inf\n", "", (H,)),
+    "periodic box gap without the minimum image": Mutant(
+        "galsph/tree.py", "        if L > 0.0 and dc > 0.5 * L:      # both centres lie in [0, L): dc < L",
+        "        if L > 0.0 and dc > L:", ("tests/test_tree.py", H)),
     "neighbour box gap measured from its low side on x": Mutant(
         "galsph/tree.py", "gx = max(lb[l, 0] - xi, 0.0, xi - lb[l, 3])",
         "gx = max(lb[l, 0] - xi, 0.0, xi - lb[l, 0])", ("tests/test_tree.py", H)),

@@ -2,7 +2,7 @@
 
 Each scheme module exports the names in `SCHEME_API`: NAME, weights(mass, A, gamma) -> x,
 finish_density(...) (P, rho_bar, c, F from the density sums), entropy_from_u(u, rho_bar, gamma),
-coupling_weights(x, y, gamma) -> Z, entropy_rate(du, A, rho_bar, y, S, gamma) -> dA/dt,
+coupling_weights(x, y, gamma) -> Z, entropy_rate(du, A, rho_bar, y, S, gamma, out) (dA/dt),
 predict(...) (drift rho, rho_bar, y, P, c of particles that get no density pass) and
 thermal_energy(mass, A, rho_bar, x_density, y, S, gas, gamma) -> E_th.
 `Hydro` runs the passes in order on a `Particles` store and a `tree.Tree`.
@@ -141,7 +141,8 @@ class Hydro:
         p = self.p
         n = parts.n
         s = self.state(parts)
-        dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=np.float64), (n,)))
+        # writable (a read-only array would compile the viscosity update a second time)
+        dt = np.require(np.broadcast_to(np.asarray(dt, dtype=np.float64), (n,)), None, "CW")
         x = self._sums(parts, tree, active, p.h_tolerance if iterate_h else np.inf,
                        parts.vel if vel is None else vel, parts.acc if acc is None else acc)
         user_cap = self.h_max < self.h_periodic
@@ -158,7 +159,8 @@ class Hydro:
                    f"no convergence in {p.h_max_iterations} iterations")
             raise HydroError(f"smoothing length failed for {nbad} particle(s) (ids {ids}...): {why}",
                              parts.ids[bad])
-        ia = np.flatnonzero(active)       # index arrays: cheap when few particles are active
+        # index arrays when few particles are active, views when all are
+        ia = slice(None) if np.all(active) else np.flatnonzero(active)
         self._finish(parts, active)
         if user_cap:
             s.F[capped] = 0.0
@@ -258,9 +260,13 @@ class Hydro:
         s.du_visc[off] = 0.0
         s.max_ngb_bin[off] = 0
         s.min_inactive_bin[off] = 127
-        a = np.flatnonzero(active)
-        parts.dAdt[a] = self.scheme.entropy_rate(s.du_visc[a], parts.A[a], parts.rho_bar[a],
-                                                 s.y[a], s.S[a], p.gamma)
+        del Z, Q
+        if np.all(active):                   # in place: no per-particle temporaries
+            self.scheme.entropy_rate(s.du_visc, parts.A, parts.rho_bar, s.y, s.S, p.gamma,
+                                     parts.dAdt)
+        else:
+            a = np.flatnonzero(active)
+            parts.dAdt[a] = self.entropy_rate(parts, a, s.du_visc[a])
 
     def predict(self, parts, mask, dt):
         """Drift the density-pass state (rho, rho_bar, y, P, c) of the `mask` particles by dt, at
@@ -274,8 +280,10 @@ class Hydro:
         """dA/dt of the rows that turns the specific heating rate du (of the comoving sums' units)
         into exactly that thermal energy (the scheme's entropy rate, psph.md §6.2)."""
         s = self.state(parts)
-        return self.scheme.entropy_rate(du, parts.A[rows], parts.rho_bar[rows], s.y[rows],
-                                        s.S[rows], self.p.gamma)
+        out = np.empty(len(du))
+        self.scheme.entropy_rate(du, parts.A[rows], parts.rho_bar[rows], s.y[rows], s.S[rows],
+                                 self.p.gamma, out)
+        return out
 
     def entropy_floor(self, parts, mask, u_min):
         """The entropy of u = u_min at the mask particles' rho_bar: (gamma - 1) u_min / rho_bar^(gamma - 1)."""

@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import FASTMATH, w_and_dw
-from ..tree import candidate_buffers, collect_candidates, runs_in_reach, separation
+from ..tree import SYMMETRIC, candidate_buffers, collect_candidates, runs_in_reach, separation
 
 
 @njit(cache=True, inline="always")
@@ -101,8 +101,8 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
             continue
         cj, cx, lr, lb, runs = candidate_buffers()
         cj, cx, nc, exact, lr, lb, runs, nb = collect_candidates(
-            tstart, tcount, first, nchild, tlo, thi, thmax, group, radius, True, period, pos, h,
-            cj, cx, gas, lr, lb, runs)
+            tstart, tcount, first, nchild, tlo, thi, thmax, group, radius, SYMMETRIC, period,
+            pos, h, cj, cx, gas, lr, lb, runs)
         cb = _candidate_table(cj, nc, cx[3], x, F, Q, c, alpha, rho, mass, vel, div_v, Z, P, u,
                               dim, sigma)
         lk = np.empty(nc, np.int64)    # candidate slot of the pairs in reach

@@ -54,10 +54,12 @@ def coupling_weights(x, y, gamma):
     return Z
 
 
-def entropy_rate(du, A, rho_bar, y, S, gamma):
-    """dA/dt = gamma A^(1-1/gamma) du / (y^(gamma-1)/(gamma-1) + S)."""
-    dAt = du / (y ** (gamma - 1.0) / (gamma - 1.0) + S)
-    return gamma * A ** (1.0 - 1.0 / gamma) * dAt
+@njit(cache=True, parallel=True, error_model="numpy")
+def entropy_rate(du, A, rho_bar, y, S, gamma, out):
+    """dA/dt = gamma A^(1-1/gamma) du / (y^(gamma-1)/(gamma-1) + S) into out."""
+    for i in prange(du.shape[0]):
+        dAt = du[i] / (y[i] ** (gamma - 1.0) / (gamma - 1.0) + S[i])
+        out[i] = gamma * A[i] ** (1.0 - 1.0 / gamma) * dAt
 
 
 @njit(cache=True)

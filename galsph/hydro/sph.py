@@ -37,9 +37,11 @@ def coupling_weights(x, y, gamma):
     return np.zeros_like(x)
 
 
-def entropy_rate(du, A, rho_bar, y, S, gamma):
-    """dA/dt = (gamma - 1) rho^(1-gamma) du/dt."""
-    return (gamma - 1.0) * du / rho_bar ** (gamma - 1.0)
+@njit(cache=True, parallel=True, error_model="numpy")
+def entropy_rate(du, A, rho_bar, y, S, gamma, out):
+    """dA/dt = (gamma - 1) rho^(1-gamma) du/dt into out."""
+    for i in prange(du.shape[0]):
+        out[i] = (gamma - 1.0) * du[i] / rho_bar[i] ** (gamma - 1.0)
 
 
 @njit(cache=True)
