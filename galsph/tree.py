@@ -280,8 +280,8 @@ def box_gap2(lo1, hi1, lo2, hi2, period):
     for d in range(3):
         dc = abs(0.5 * (lo1[d] + hi1[d]) - 0.5 * (lo2[d] + hi2[d]))
         L = period[d]
-        if L > 0.0 and dc > 0.5 * L:      # both centres lie in [0, L): dc < L
-            dc = L - dc
+        if L > 0.0 and dc > 0.5 * L:      # (dc < 1.5 L: refitted boxes reach a little past [0, L))
+            dc = abs(dc - L)
         g = dc - 0.5 * (hi1[d] - lo1[d]) - 0.5 * (hi2[d] - lo2[d])
         if g > 0.0:
             d2 += g * g
@@ -349,7 +349,7 @@ def gather_ranges(tree_start, tree_count, first, nchild, tlo, thi, thmax,
                 sh = 0.0
                 if L > 0.0:
                     dc = 0.5 * (tlo[k, d] + thi[k, d]) - 0.5 * (lo1[d] + hi1[d])
-                    if dc >= 0.5 * L:             # |dc| < L (centres in [0, L))
+                    if dc >= 0.5 * L:             # |dc| < 1.5 L
                         sh = -L
                     elif dc < -0.5 * L:
                         sh = L

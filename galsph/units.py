@@ -1,6 +1,6 @@
 """Code units: GADGET defaults (kpc, 1e10 Msun, km/s), so `yt.load` needs no unit_base.
 
-The physical constants are unyt's (yt's unit library, CODATA 2014 and IAU values), written out
+The physical constants are unyt's (yt's unit library: its CODATA and IAU values), written out
 here so that a run does not import unyt and sympy (~60 MB and 1 s at start-up);
 tests/test_units.py checks each against unyt.  Hydro test problems are dimensionless and
 simply read as numbers in these units.

@@ -26,7 +26,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 A_START = 1e-8
 T_CMB = 2.7255                  # K
@@ -59,6 +58,7 @@ class Growth:
         else:
             d1, d1p = a0, a0
         self.Omega0, self.E2 = Om, E2
+        from scipy.integrate import solve_ivp    # (not imported by every run)
         sol = solve_ivp(rhs, (np.log(a0), np.log(a_max)),
                         [d1, d1p, -3.0 / 7.0 * d1 ** 2, -6.0 / 7.0 * d1 * d1p],
                         method="DOP853", dense_output=True, rtol=1e-11, atol=1e-30)

@@ -150,8 +150,8 @@ MUTANTS = {
     "h bisection brackets carried over from the previous group of a chunk": Mutant(
         "galsph/hydro/density.py", "                hi_b[i - s] = np.inf\n", "", (H,)),
     "periodic box gap without the minimum image": Mutant(
-        "galsph/tree.py", "        if L > 0.0 and dc > 0.5 * L:      # both centres lie in [0, L): dc < L",
-        "        if L > 0.0 and dc > L:", ("tests/test_tree.py", H)),
+        "galsph/tree.py", "if L > 0.0 and dc > 0.5 * L:", "if L > 0.0 and dc > L:",
+        ("tests/test_tree.py", H)),
     "neighbour box gap measured from its low side on x": Mutant(
         "galsph/tree.py", "gx = max(lb[l, 0] - xi, 0.0, xi - lb[l, 3])",
         "gx = max(lb[l, 0] - xi, 0.0, xi - lb[l, 0])", ("tests/test_tree.py", H)),
