@@ -20,7 +20,7 @@ from numba import njit, prange
 
 MAX_LEVEL = 21
 # the `symmetric` flag of collect_candidates as numpy bools: a literal True or False would make
-# numba compile it (and gather_ranges) once for each, 7 s of a cold start
+# numba compile it (and gather_ranges) once for each, ~5 s of a cold start
 SYMMETRIC, NOT_SYMMETRIC = np.bool_(True), np.bool_(False)
 BOX_SIZE = 16                # candidates per pruning box at most (a leaf holds up to leaf_size)
 
@@ -495,7 +495,7 @@ def chunk_bounds(c, n_chunks, n):
 @njit(cache=True, inline="always")
 def n_chunks(n_groups):
     """Chunks of walk groups for a parallel neighbour pass, each with one set of scratch buffers
-    (allocating them per group costs ~8 % of a pass): ~32 groups each, and at least 64 chunks
+    (allocating them per group costs 4-8 % of the density pass): ~32 groups each, and at least 64 chunks
     (one group each when fewer) so that the threads share them evenly."""
     return min(n_groups, max(64, n_groups // 32))
 
