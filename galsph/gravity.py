@@ -20,10 +20,16 @@ Ewald-corrected tree because the mesh part costs O(N + M log M) for all particle
 truncated walk visits only nodes within RCUT r_s, which is what makes 1e6-particle
 cosmological boxes affordable (an Ewald tree walks the whole box for every particle).
 
-Acceptance (per group of <= 48 particles, d = distance from c to the group's bounding box; the
-node's box must also lie farther than every softening length from the group's box):
+Acceptance (per walk group of the tree, <= 48 particles, d = distance from c to the group's
+bounding box; the node's box must also lie farther than every softening length from the group's
+box):
     "bh":        l < theta d                                     (Barnes & Hut 1986)
     "relative":  G M l^2 / d^4 <= alpha |a_old|_min over the group  (GADGET-2 relative criterion)
+The groups of a super-group (a node of <= SUPER_SIZE particles) share the top of their walks: the
+nodes accepted for the super-group's box are accepted for each box inside it.  The sums over
+accepted nodes and over particles beyond every softening run in float32 on positions relative to
+the group's centre (as SWIFT's gravity does); the softened pairs and TreePM's short range in
+float64.
 """
 from __future__ import annotations
 
@@ -31,10 +37,12 @@ import numpy as np
 from numba import njit, prange
 
 from . import tree as treemod
+from .kernels import FASTMATH
 from .pm import default_split, pm_accelerations, short_range_factors, short_range_mean
-from .tree import box_gap2, nearest_image
+from .tree import nearest_image
 
 OPENINGS = ("bh", "relative")
+SUPER_SIZE = 384     # particles of a super-group at most: its walk is shared by its groups
 SHORT_NODE = 0.5     # TreePM: nodes larger than SHORT_NODE r_s are always opened within r_cut
 
 
@@ -115,22 +123,6 @@ def _add_quadrupole(q, m, dx, dy, dz):
     q[5] += m * 3.0 * dy * dz
 
 
-@njit(cache=True, inline="always")
-def _point_box_dist2(c, lo, hi, period):
-    """Squared distance from point c (its periodic image nearest the box) to the box [lo, hi]."""
-    d2 = 0.0
-    for a in range(3):
-        x = c[a]
-        L = period[a]
-        if L > 0.0:
-            x -= L * np.floor((x - 0.5 * (lo[a] + hi[a])) / L + 0.5)
-        if x < lo[a]:
-            d2 += (lo[a] - x) ** 2
-        elif x > hi[a]:
-            d2 += (x - hi[a]) ** 2
-    return d2
-
-
 SHORT_TABLE = 4096   # entries of the tabulated short-range factors over 0 <= r <= r_cut
 
 
@@ -156,194 +148,429 @@ def _short_factors(r, scale, table):
             table[k, 1] + w * (table[k + 1, 1] - table[k, 1]))
 
 
+ONE32, HALF32, FIVE_HALVES32 = np.float32(1.0), np.float32(0.5), np.float32(2.5)
+
+
 @njit(cache=True, inline="always")
-def _nodes_sum(nodes, n_nodes, xi, yi, zi, M, com, Q, short, period, scale, table):
-    """Monopole + quadrupole sum over the accepted nodes: (ax, ay, az, phi) / G; with `short`
-    (a compile-time constant at each call site) minimum image and TreePM factors."""
+def _fill_nodes(b, nodes, M, com, Q, cx, cy, cz):
+    """Rows M, c - (cx, cy, cz) (3), Q (6) of the listed nodes: column t for nodes[t]."""
+    for t in range(nodes.shape[0]):
+        k = nodes[t]
+        b[0, t] = M[k]
+        b[1, t] = com[k, 0] - cx
+        b[2, t] = com[k, 1] - cy
+        b[3, t] = com[k, 2] - cz
+        for a in range(6):
+            b[4 + a, t] = Q[k, a]
+
+
+@njit(cache=True, inline="always")
+def _n_particles(leaves, count):
+    n = 0
+    for t in range(leaves.shape[0]):
+        n += count[leaves[t]]
+    return n
+
+
+@njit(cache=True, inline="always")
+def _fill_particles(b, idx, leaves, start, count, pos, mass, soft, cx, cy, cz):
+    """Rows x - (cx, cy, cz) (3), m and, if b has a fifth, h of the listed leaves' particles, and
+    their indices."""
+    n = 0
+    for t in range(leaves.shape[0]):
+        k = leaves[t]
+        for j in range(start[k], start[k] + count[k]):
+            b[0, n] = pos[j, 0] - cx
+            b[1, n] = pos[j, 1] - cy
+            b[2, n] = pos[j, 2] - cz
+            b[3, n] = mass[j]
+            if b.shape[0] > 4:
+                b[4, n] = soft[j]
+            idx[n] = j
+            n += 1
+
+
+@njit(cache=True, inline="always")
+def _nodes_sum(b, x, y, z):
+    """Monopole + quadrupole sum over the nodes of float32 rows `b` (positions relative to a
+    centre, as x, y, z): (ax, ay, az, phi) / G in float32."""
+    ax = np.float32(0.0)
+    ay = np.float32(0.0)
+    az = np.float32(0.0)
+    ph = np.float32(0.0)
+    for t in range(b.shape[1]):
+        dx = x - b[1, t]
+        dy = y - b[2, t]
+        dz = z - b[3, t]
+        rinv = ONE32 / np.sqrt(dx * dx + dy * dy + dz * dz)
+        rinv2 = rinv * rinv
+        r3 = rinv * rinv2
+        r5 = r3 * rinv2
+        qx = b[4, t] * dx + b[7, t] * dy + b[8, t] * dz
+        qy = b[7, t] * dx + b[5, t] * dy + b[9, t] * dz
+        qz = b[8, t] * dx + b[9, t] * dy + b[6, t] * dz
+        rqr = dx * qx + dy * qy + dz * qz
+        f = -b[0, t] * r3 - FIVE_HALVES32 * rqr * r5 * rinv2
+        ax += f * dx + qx * r5
+        ay += f * dy + qy * r5
+        az += f * dz + qz * r5
+        ph -= b[0, t] * rinv + HALF32 * rqr * r5
+    return ax, ay, az, ph
+
+
+@njit(cache=True, inline="always")
+def _far_sum(b, x, y, z):
+    """Newtonian sum over particles beyond every softening (float32 rows x, y, z, m)."""
+    ax = np.float32(0.0)
+    ay = np.float32(0.0)
+    az = np.float32(0.0)
+    ph = np.float32(0.0)
+    for t in range(b.shape[1]):
+        dx = x - b[0, t]
+        dy = y - b[1, t]
+        dz = z - b[2, t]
+        rinv = ONE32 / np.sqrt(dx * dx + dy * dy + dz * dz)
+        mr = b[3, t] * rinv
+        mr3 = mr * rinv * rinv
+        ax -= mr3 * dx
+        ay -= mr3 * dy
+        az -= mr3 * dz
+        ph -= mr
+    return ax, ay, az, ph
+
+
+@njit(cache=True, inline="always")
+def _near_sum(b, idx, i, x, y, z, h):
+    """Softened sum over particles that may lie within a softening (float64 rows x, y, z, m, h;
+    j != i)."""
     ax = 0.0
     ay = 0.0
     az = 0.0
     ph = 0.0
-    for t in range(n_nodes):
-        k = nodes[t]
-        dx = xi - com[k, 0]
-        dy = yi - com[k, 1]
-        dz = zi - com[k, 2]
-        if short:
-            dx = nearest_image(dx, period[0])
-            dy = nearest_image(dy, period[1])
-            dz = nearest_image(dz, period[2])
+    for t in range(b.shape[1]):
+        if idx[t] == i:
+            continue
+        dx = x - b[0, t]
+        dy = y - b[1, t]
+        dz = z - b[2, t]
+        gg, pp = softened(np.sqrt(dx * dx + dy * dy + dz * dz), max(h, b[4, t]))
+        ax -= b[3, t] * gg * dx
+        ay -= b[3, t] * gg * dy
+        az -= b[3, t] * gg * dz
+        ph += b[3, t] * pp
+    return ax, ay, az, ph
+
+
+@njit(cache=True, inline="always")
+def _nodes_short(b, x, y, z, period, scale, table):
+    """Monopole + quadrupole sum (float64 rows, absolute positions) with minimum image and the
+    TreePM short-range factors."""
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    ph = 0.0
+    for t in range(b.shape[1]):
+        dx = nearest_image(x - b[1, t], period[0])
+        dy = nearest_image(y - b[2, t], period[1])
+        dz = nearest_image(z - b[3, t], period[2])
         r2 = dx * dx + dy * dy + dz * dz
         rinv = 1.0 / np.sqrt(r2)
         rinv2 = rinv * rinv
         r3 = rinv * rinv2
         r5 = r3 * rinv2
-        q = Q[k]
-        qx = q[0] * dx + q[3] * dy + q[4] * dz
-        qy = q[3] * dx + q[1] * dy + q[5] * dz
-        qz = q[4] * dx + q[5] * dy + q[2] * dz
+        qx = b[4, t] * dx + b[7, t] * dy + b[8, t] * dz
+        qy = b[7, t] * dx + b[5, t] * dy + b[9, t] * dz
+        qz = b[8, t] * dx + b[9, t] * dy + b[6, t] * dz
         rqr = dx * qx + dy * qy + dz * qz
-        ff = 1.0
-        fp = 1.0
-        if short:
-            ff, fp = _short_factors(r2 * rinv, scale, table)
-        f = (-M[k] * r3 - 2.5 * rqr * r5 * rinv2) * ff
+        ff, fp = _short_factors(r2 * rinv, scale, table)
+        f = (-b[0, t] * r3 - 2.5 * rqr * r5 * rinv2) * ff
         ax += f * dx + qx * r5 * ff
         ay += f * dy + qy * r5 * ff
         az += f * dz + qz * r5 * ff
-        ph -= (M[k] * rinv + 0.5 * rqr * r5) * fp
+        ph -= (b[0, t] * rinv + 0.5 * rqr * r5) * fp
     return ax, ay, az, ph
 
 
 @njit(cache=True, inline="always")
-def _leaf_open(j0, j1, i, xi, yi, zi, pos, mass, soft):
-    """Softened Newtonian sum over particles j0..j1-1 (j != i): (ax, ay, az, phi) / G."""
+def _particles_short(b, idx, i, x, y, z, h, period, r_cut2, scale, table):
+    """Softened sum with minimum image, the TreePM short-range factors and the cut at r_cut."""
     ax = 0.0
     ay = 0.0
     az = 0.0
     ph = 0.0
-    for j in range(j0, j1):
-        if j == i:
+    for t in range(b.shape[1]):
+        if idx[t] == i:
             continue
-        dx = xi - pos[j, 0]
-        dy = yi - pos[j, 1]
-        dz = zi - pos[j, 2]
-        r = np.sqrt(dx * dx + dy * dy + dz * dz)
-        gg, pp = softened(r, max(soft[i], soft[j]))
-        ax -= mass[j] * gg * dx
-        ay -= mass[j] * gg * dy
-        az -= mass[j] * gg * dz
-        ph += mass[j] * pp
-    return ax, ay, az, ph
-
-
-@njit(cache=True, inline="always")
-def _leaf_short(j0, j1, i, xi, yi, zi, pos, mass, soft, period, r_cut2, scale, table):
-    """The same with minimum image, the TreePM short-range factors and the cut at r_cut."""
-    ax = 0.0
-    ay = 0.0
-    az = 0.0
-    ph = 0.0
-    for j in range(j0, j1):
-        if j == i:
-            continue
-        dx = nearest_image(xi - pos[j, 0], period[0])
-        dy = nearest_image(yi - pos[j, 1], period[1])
-        dz = nearest_image(zi - pos[j, 2], period[2])
+        dx = nearest_image(x - b[0, t], period[0])
+        dy = nearest_image(y - b[1, t], period[1])
+        dz = nearest_image(z - b[2, t], period[2])
         r2 = dx * dx + dy * dy + dz * dz
         if r2 >= r_cut2:
             continue
         r = np.sqrt(r2)
-        gg, pp = softened(r, max(soft[i], soft[j]))
+        gg, pp = softened(r, max(h, b[4, t]))
         ff, fp = _short_factors(r, scale, table)
         gg *= ff
         pp *= fp
-        ax -= mass[j] * gg * dx
-        ay -= mass[j] * gg * dy
-        az -= mass[j] * gg * dz
-        ph += mass[j] * pp
+        ax -= b[3, t] * gg * dx
+        ay -= b[3, t] * gg * dy
+        az -= b[3, t] * gg * dz
+        ph += b[3, t] * pp
     return ax, ay, az, ph
 
 
-@njit(cache=True, parallel=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
-def tree_walk(start, count, first, nchild, lo, hi, groups, M, com, Q, hs, size,
+@njit(cache=True, parallel=True)
+def walk_nodes(lo, hi, com, size, hs, M):
+    """The nodes as the walk reads them, one row each: box centre (3), half sides (3), centre of
+    mass (3), size^2, largest softening, mass."""
+    W = np.empty((M.shape[0], 12))
+    for k in prange(M.shape[0]):
+        for a in range(3):
+            W[k, a] = 0.5 * (lo[k, a] + hi[k, a])
+            W[k, 3 + a] = 0.5 * (hi[k, a] - lo[k, a])
+            W[k, 6 + a] = com[k, a]
+        W[k, 9] = size[k] * size[k]
+        W[k, 10] = hs[k]
+        W[k, 11] = M[k]
+    return W
+
+
+@njit(cache=True, inline="always")
+def _test(W, k, g, hg, amin, relative, th2, alpha, G, period, short_max2, r_cut2):
+    """Node k seen from the box of node g: (live, accepted, beyond every softening, d_max^2),
+    d_max the largest distance from k's centre of mass to g's box; separations are the minimum
+    image min(dc, |dc - L|) on axes of period L > 0."""
+    gap2 = 0.0                              # g's box to k's box
+    d2 = 0.0                                # g's box to k's centre of mass
+    dmax2 = 0.0
+    for a in range(3):
+        L = period[a]
+        dc = abs(W[k, a] - W[g, a])
+        dc = min(dc, abs(dc - L))
+        gap2 += max(dc - W[k, 3 + a] - W[g, 3 + a], 0.0) ** 2
+        dm = abs(W[k, 6 + a] - W[g, a])
+        dm = min(dm, abs(dm - L))
+        d2 += max(dm - W[g, 3 + a], 0.0) ** 2
+        dmax2 += (dm + W[g, 3 + a]) ** 2
+    live = (W[k, 11] != 0.0) & (gap2 <= r_cut2)
+    hmax = max(W[k, 10], hg)
+    beyond = gap2 > hmax * hmax
+    if relative:
+        ok = G * W[k, 11] * W[k, 9] <= alpha * amin * d2 * d2
+    else:
+        ok = W[k, 9] < th2 * d2
+    ok = live & beyond & ok & (W[k, 9] <= short_max2)
+    return live, ok, beyond, dmax2
+
+
+@njit(cache=True, inline="always")
+def _room(a, n, need):
+    """a, grown if fewer than `need` entries are free after the first n."""
+    while n + need > a.shape[0]:
+        a = _grow(a)
+    return a
+
+
+@njit(cache=True, inline="always")
+def _walk_super(first, nchild, W, s, hg, amin, amax, relative, th2, alpha, G, period,
+                short_max2, r_cut2):
+    """The walk of super-group s (a node holding several walk groups): the nodes accepted for its
+    whole box (so for each group inside it) and the frontier, the nodes it does not accept
+    that some group inside might: leaves, and nodes small enough to pass the size test at the
+    farthest point of the box (size^2 < theta^2 d_max^2, or G M l^2 <= alpha a_max d_max^4).
+    Every other node is opened here for all its groups at once."""
+    nodes = np.empty(256, np.int64)
+    front = np.empty(64, np.int64)
+    stack = np.empty(64, np.int64)
+    n_nodes = 0
+    n_front = 0
+    stack[0] = 0
+    sp = 1
+    if first[0] < 0:                        # the root is a leaf
+        front[0] = 0
+        return nodes, 0, front, 1
+    while sp > 0:
+        sp -= 1
+        c0 = first[stack[sp]]
+        c1 = c0 + nchild[stack[sp]]
+        nodes = _room(nodes, n_nodes, c1 - c0)
+        front = _room(front, n_front, c1 - c0)
+        stack = _room(stack, sp, c1 - c0)
+        for k in range(c0, c1):
+            live, ok, _, dmax2 = _test(W, k, s, hg, amin, relative, th2, alpha, G, period,
+                                       short_max2, r_cut2)
+            if relative:
+                hope = G * W[k, 11] * W[k, 9] <= alpha * amax * dmax2 * dmax2
+            else:
+                hope = W[k, 9] < th2 * dmax2
+            hope &= W[k, 9] <= short_max2
+            leaf = first[k] < 0
+            rest = live & (not ok)
+            nodes[n_nodes] = k
+            n_nodes += ok
+            front[n_front] = k
+            n_front += rest & (leaf | hope)
+            stack[sp] = k
+            sp += rest & (not leaf) & (not hope)
+    return nodes, n_nodes, front, n_front
+
+
+@njit(cache=True, inline="always")
+def _walk_group(first, nchild, W, g, hg, amin, relative, th2, alpha, G, period, short,
+                short_max2, r_cut2, seeds):
+    """The walk of group g from the nodes `seeds` (its super-group's frontier): the accepted
+    nodes, the leaves beyond every softening of theirs and the group's (open boundaries only)
+    and the other leaves it reaches, each as (array, count).  Nodes are classified and appended
+    without branches (each list gets every node, its count grows by the test)."""
+    n_seeds = seeds.shape[0]
+    nodes = np.empty(max(256, n_seeds), np.int64)
+    far = np.empty(max(64, n_seeds), np.int64)
+    near = np.empty(max(64, n_seeds), np.int64)
+    stack = np.empty(max(64, n_seeds), np.int64)
+    n_nodes = 0
+    n_far = 0
+    n_near = 0
+    sp = 0
+    c0 = 0
+    c1 = n_seeds
+    parent = -1                             # the seeds first, then the children of opened nodes
+    while True:
+        for c in range(c0, c1):
+            k = seeds[c] if parent < 0 else c
+            live, ok, beyond, _ = _test(W, k, g, hg, amin, relative, th2, alpha, G, period,
+                                        short_max2, r_cut2)
+            leaf = first[k] < 0
+            rest = live & (not ok)          # opened, or summed particle by particle
+            is_far = rest & leaf & beyond & (not short)
+            nodes[n_nodes] = k
+            n_nodes += ok
+            far[n_far] = k
+            n_far += is_far
+            near[n_near] = k
+            n_near += rest & leaf & (not is_far)
+            stack[sp] = k
+            sp += rest & (not leaf)
+        if sp == 0:
+            break
+        sp -= 1
+        parent = stack[sp]
+        c0 = first[parent]
+        c1 = c0 + nchild[parent]
+        nodes = _room(nodes, n_nodes, c1 - c0)
+        far = _room(far, n_far, c1 - c0)
+        near = _room(near, n_near, c1 - c0)
+        stack = _room(stack, sp, c1 - c0)
+    return nodes, n_nodes, far, n_far, near, n_near
+
+
+@njit(cache=True, inline="always")
+def _group_limits(s, e, soft, a_old, active):
+    """Largest softening, smallest and largest |a_old| of the active particles in s..e-1."""
+    hg = 0.0
+    amin = np.inf
+    amax = 0.0
+    for i in range(s, e):
+        hg = max(hg, soft[i])
+        if active[i]:
+            amin = min(amin, a_old[i])
+            amax = max(amax, a_old[i])
+    return hg, amin, amax
+
+
+@njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
+def tree_walk(start, count, first, nchild, W, supers, group_lo, group_hi, groups, M, com, Q,
               pos, mass, soft, a_old, active, relative, theta, alpha, G, period, r_s, r_cut,
               acc, pot, n_inter):
     """Accelerations and potentials of the active particles of `groups` (one walk per group, see
-    the module docstring).  With r_s > 0 (periodic TreePM) only the short-range part is summed:
-    minimum-image separations, forces times erfc(r/2r_s) + r/(r_s sqrt(pi)) exp(-r^2/4r_s^2),
-    potentials times erfc(r/2r_s), pairs beyond r_cut skipped, and nodes accepted only if smaller
-    than SHORT_NODE r_s as well (a multipole cannot follow the truncation factor across a node
-    comparable to r_s; with this, a uniform lattice sums to zero by symmetry)."""
+    the module docstring), walked per super-group: supers[si] holds groups[group_lo[si]:
+    group_hi[si]], and the nodes accepted for its box are shared by them.  With r_s > 0
+    (periodic TreePM) only the short-range part is summed: minimum-image separations, forces
+    times erfc(r/2r_s) + r/(r_s sqrt(pi)) exp(-r^2/4r_s^2), potentials times erfc(r/2r_s), pairs
+    beyond r_cut skipped, and nodes accepted only if smaller than SHORT_NODE r_s as well (a
+    multipole cannot follow the truncation factor across a node comparable to r_s; with this,
+    a uniform lattice sums to zero by symmetry).  The accepted nodes and the particles of the
+    opened leaves are copied into contiguous rows, so that the sums over them vectorise: open
+    boundaries in float32 relative to the box centre of the (super-)group, with the leaves
+    beyond every softening apart (no softening branch); TreePM in float64."""
     th2 = theta * theta
     short = r_s > 0.0
-    r_cut2 = r_cut * r_cut
+    r_cut2 = r_cut * r_cut if short else np.inf
+    short_max2 = (SHORT_NODE * r_s) ** 2 if short else np.inf
     table = _short_table(r_cut / r_s if short else 1.0)
     scale = SHORT_TABLE / r_cut if short else 0.0
-    for gi in prange(groups.shape[0]):
-        g = groups[gi]
-        s = start[g]
-        e = s + count[g]
-        hg = 0.0
-        amin = np.inf
-        for i in range(s, e):
-            hg = max(hg, soft[i])
-            if active[i]:
-                amin = min(amin, a_old[i])
-        glo = lo[g]
-        ghi = hi[g]
-        nodes = np.empty(256, np.int64)
-        leaves = np.empty(64, np.int64)
-        n_nodes = 0
-        n_leaves = 0
-        stack = np.empty(512, np.int64)
-        stack[0] = 0
-        sp = 1
-        while sp > 0:
-            sp -= 1
-            k = stack[sp]
-            if M[k] == 0.0:
-                continue
-            gap2 = box_gap2(glo, ghi, lo[k], hi[k], period)
-            if short and gap2 > r_cut * r_cut:
-                continue
-            hmax = max(hs[k], hg)
-            if gap2 > hmax * hmax:
-                d2 = _point_box_dist2(com[k], glo, ghi, period)
-                if relative:
-                    ok = G * M[k] * size[k] * size[k] <= alpha * amin * d2 * d2
-                else:
-                    ok = size[k] * size[k] < th2 * d2
-                if short and size[k] > SHORT_NODE * r_s:
-                    ok = False          # the truncation factor varies too much across the node
-                if ok:
-                    if n_nodes == nodes.shape[0]:
-                        nodes = _grow(nodes)
-                    nodes[n_nodes] = k
-                    n_nodes += 1
-                    continue
-            if first[k] < 0:
-                if n_leaves == leaves.shape[0]:
-                    leaves = _grow(leaves)
-                leaves[n_leaves] = k
-                n_leaves += 1
-                continue
-            if sp + nchild[k] > stack.shape[0]:
-                stack = _grow(stack)
-            for ch in range(first[k], first[k] + nchild[k]):
-                stack[sp] = ch
-                sp += 1
-        for i in range(s, e):
-            if not active[i]:
-                continue
-            xi = pos[i, 0]
-            yi = pos[i, 1]
-            zi = pos[i, 2]
+    for si in prange(supers.shape[0]):
+        sg = supers[si]
+        hs_, amin_s, amax_s = _group_limits(start[sg], start[sg] + count[sg], soft, a_old, active)
+        shared, n_shared, front, n_front = _walk_super(first, nchild, W, sg, hs_, amin_s, amax_s,
+                                                       relative, th2, alpha, G, period,
+                                                       short_max2, r_cut2)
+        sx = W[sg, 0]
+        sy = W[sg, 1]
+        sz = W[sg, 2]
+        if short:
+            bs = np.empty((10, n_shared))
+            _fill_nodes(bs, shared[:n_shared], M, com, Q, 0.0, 0.0, 0.0)
+            bs32 = np.empty((10, 0), np.float32)
+        else:
+            bs32 = np.empty((10, n_shared), np.float32)
+            _fill_nodes(bs32, shared[:n_shared], M, com, Q, sx, sy, sz)
+            bs = np.empty((10, 0))
+        for gi in range(group_lo[si], group_hi[si]):
+            g = groups[gi]
+            s = start[g]
+            e = s + count[g]
+            hg, amin, _ = _group_limits(s, e, soft, a_old, active)
+            nodes, n_nodes, far, n_far, near, n_near = _walk_group(
+                first, nchild, W, g, hg, amin, relative, th2, alpha, G, period, short, short_max2,
+                r_cut2, front[:n_front])
+            cx = W[g, 0]
+            cy = W[g, 1]
+            cz = W[g, 2]
             if short:
-                ax, ay, az, ph = _nodes_sum(nodes, n_nodes, xi, yi, zi, M, com, Q, True, period,
-                                            scale, table)
+                bn = np.empty((10, n_nodes))
+                _fill_nodes(bn, nodes[:n_nodes], M, com, Q, 0.0, 0.0, 0.0)
+                bn32 = np.empty((10, 0), np.float32)
             else:
-                ax, ay, az, ph = _nodes_sum(nodes, n_nodes, xi, yi, zi, M, com, Q, False, period,
-                                            scale, table)
-            n_pp = 0
-            for t in range(n_leaves):
-                k = leaves[t]
+                bn32 = np.empty((10, n_nodes), np.float32)
+                _fill_nodes(bn32, nodes[:n_nodes], M, com, Q, cx, cy, cz)
+                bn = np.empty((10, 0))
+            nf = _n_particles(far[:n_far], count)
+            bf = np.empty((4, nf), np.float32)
+            jf = np.empty(nf, np.int64)
+            _fill_particles(bf, jf, far[:n_far], start, count, pos, mass, soft, cx, cy, cz)
+            nq = _n_particles(near[:n_near], count)
+            bq = np.empty((5, nq))
+            jq = np.empty(nq, np.int64)
+            _fill_particles(bq, jq, near[:n_near], start, count, pos, mass, soft, 0.0, 0.0, 0.0)
+            for i in range(s, e):
+                if not active[i]:
+                    continue
+                xi = pos[i, 0]
+                yi = pos[i, 1]
+                zi = pos[i, 2]
                 if short:
-                    bx, by, bz, bp = _leaf_short(start[k], start[k] + count[k], i, xi, yi, zi,
-                                                 pos, mass, soft, period, r_cut2, scale, table)
+                    ax, ay, az, ph = _nodes_short(bs, xi, yi, zi, period, scale, table)
+                    bx, by, bz, bp = _nodes_short(bn, xi, yi, zi, period, scale, table)
+                    fx, fy, fz, fp = _particles_short(bq, jq, i, xi, yi, zi, soft[i], period,
+                                                      r_cut2, scale, table)
                 else:
-                    bx, by, bz, bp = _leaf_open(start[k], start[k] + count[k], i, xi, yi, zi,
-                                                pos, mass, soft)
-                ax += bx
-                ay += by
-                az += bz
-                ph += bp
-                n_pp += count[k]
-            acc[i, 0] = G * ax
-            acc[i, 1] = G * ay
-            acc[i, 2] = G * az
-            pot[i] = G * ph
-            n_inter[i] = n_nodes + n_pp
+                    ax, ay, az, ph = _nodes_sum(bs32, np.float32(xi - sx), np.float32(yi - sy),
+                                                np.float32(zi - sz))
+                    xr = np.float32(xi - cx)
+                    yr = np.float32(yi - cy)
+                    zr = np.float32(zi - cz)
+                    bx, by, bz, bp = _nodes_sum(bn32, xr, yr, zr)
+                    cx_, cy_, cz_, cp_ = _far_sum(bf, xr, yr, zr)
+                    fx, fy, fz, fp = _near_sum(bq, jq, i, xi, yi, zi, soft[i])
+                    fx += cx_
+                    fy += cy_
+                    fz += cz_
+                    fp += cp_
+                acc[i, 0] = G * (ax + bx + fx)
+                acc[i, 1] = G * (ay + by + fy)
+                acc[i, 2] = G * (az + bz + fz)
+                pot[i] = G * (ph + bp + fp)
+                n_inter[i] = n_shared + n_nodes + nf + nq
 
 
 @njit(cache=True)
@@ -414,11 +641,26 @@ def tree_accelerations(tree, pos, mass, soft, *, opening="bh", theta=0.7, err_to
     a_mag = np.zeros(n) if a_old is None else np.ascontiguousarray(a_old, dtype=np.float64)
     acc, pot, n_inter = out if out is not None else (np.zeros((n, 3)), np.zeros(n),
                                                      np.zeros(n, np.int64))
-    start, count, first, nchild, lo, hi, _, groups = treemod.walk_args(tree, active)
-    tree_walk(start, count, first, nchild, lo, hi, groups, M, com, Q, hs, size, pos, mass, soft,
-              a_mag, active, relative, theta, err_tol_force, G, period, r_s, r_cut,
-              acc, pot, n_inter)
+    W = walk_nodes(tree.lo, tree.hi, com, size, hs, M)
+    supers, group_lo, group_hi, groups = walk_groups(tree, active)
+    tree_walk(tree.start, tree.count, tree.first_child, tree.n_child, W, supers, group_lo,
+              group_hi, groups, M, com, Q, pos, mass, soft, a_mag, active, relative, theta,
+              err_tol_force, G, period, r_s, r_cut, acc, pot, n_inter)
     return acc, pot, n_inter
+
+
+def walk_groups(tree, active):
+    """The gravity walk's groups (the tree's walk groups holding an active particle) and the
+    super-groups sharing a walk: the largest nodes with <= SUPER_SIZE particles, those holding
+    an active group; super-group si holds groups[group_lo[si]:group_hi[si]]."""
+    groups = treemod.walk_args(tree, active)[-1]
+    supers = treemod._groups(tree.count, tree.first_child, tree.n_child, SUPER_SIZE)
+    supers = supers[np.argsort(tree.start[supers], kind="stable")]
+    g0 = tree.start[groups]
+    group_lo = np.searchsorted(g0, tree.start[supers])
+    group_hi = np.searchsorted(g0, tree.start[supers] + tree.count[supers])
+    keep = group_hi > group_lo
+    return supers[keep], group_lo[keep], group_hi[keep], groups
 
 
 def periodic_mesh(n_particles):

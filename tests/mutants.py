@@ -111,6 +111,22 @@ MUTANTS = {
     "gravity softening support halved": Mutant(
         "galsph/gravity.py", "    if r >= h:\n        rinv = 1.0 / r\n",
         "    h = 0.5 * h\n    if r >= h:\n        rinv = 1.0 / r\n", ("tests/test_gravity.py",)),
+    "gravity: far leaves within half a softening summed unsoftened": Mutant(
+        "galsph/gravity.py", "    beyond = gap2 > hmax * hmax\n",
+        "    beyond = gap2 > 0.25 * hmax * hmax\n", ("tests/test_gravity.py",)),
+    "gravity: quadrupole force term of the float32 node sum with the wrong sign": Mutant(
+        "galsph/gravity.py", "        ax += f * dx + qx * r5\n        ay += f * dy + qy * r5\n",
+        "        ax += f * dx - qx * r5\n        ay += f * dy - qy * r5\n",
+        ("tests/test_gravity.py",)),
+    "gravity: super-group frontier without the nodes a group might accept": Mutant(
+        "galsph/gravity.py", "n_front += rest & (leaf | hope)", "n_front += rest & leaf",
+        ("tests/test_gravity.py",)),
+    "gravity: shared nodes summed about the group's centre, not the super-group's": Mutant(
+        "galsph/gravity.py", "_nodes_sum(bs32, np.float32(xi - sx)", "_nodes_sum(bs32, np.float32(xi - cx)",
+        ("tests/test_gravity.py",)),
+    "gravity: super-groups holding a single walk group skipped": Mutant(
+        "galsph/gravity.py", "keep = group_hi > group_lo\n", "keep = group_hi > group_lo + 1\n",
+        ("tests/test_gravity.py",)),
     "cosmology: z = 1/a instead of 1/a - 1": Mutant(
         "physics/cosmology.py", "np.exp(-np.asarray(x, dtype=float)) - 1.0",
         "np.exp(-np.asarray(x, dtype=float))", ("tests/test_cosmology.py",)),

@@ -68,6 +68,42 @@ def test_total_momentum_change_is_small():
     assert np.linalg.norm(f) < 1e-3 * np.sum(mass * np.linalg.norm(acc, axis=1))
 
 
+def test_pairs_within_a_softening_stay_softened():
+    """Softening ten times the spacing, theta = 0.3: the tree's error stays at its multipole
+    level (what reaches a particle from within a softening length is always the softened pair
+    sum, never an unsoftened leaf or node)."""
+    rng = np.random.default_rng(6)
+    n = 4000
+    pos = rng.random((n, 3))
+    mass = np.full(n, 1.0 / n)
+    err, perr, _, _, _ = _errors(pos, mass, 0.05, theta=0.3)
+    assert np.percentile(err, 99) < 2e-3 and err.max() < 1e-2, (np.percentile(err, 99), err.max())
+    assert perr.max() < 1e-4
+
+
+def test_active_subset_gets_the_forces_of_the_full_walk():
+    """Walking only the groups (and super-groups) that hold an active particle gives those
+    particles exactly the forces of the all-active walk and leaves the other rows alone."""
+    from galsph import tree as treemod
+    pos, mass = MODELS["plummer"](20000)
+    n = len(pos)
+    soft = np.full(n, 0.01)
+    order = treemod.sort_order(pos, np.zeros(3))
+    p, m, h = pos[order], mass[order], soft[order]
+    tr = treemod.build(p, h, np.zeros(3))
+    full, fpot, _ = gravity.tree_accelerations(tr, p, m, h, theta=0.7)
+    rng = np.random.default_rng(3)
+    for frac in (0.001, 0.05, 0.5):
+        active = rng.random(n) < frac
+        acc = np.full((n, 3), 7.0)
+        pot = np.full(n, 7.0)
+        gravity.tree_accelerations(tr, p, m, h, theta=0.7, active=active,
+                                   out=(acc, pot, np.zeros(n, np.int64)))
+        assert np.array_equal(acc[active], full[active])
+        assert np.array_equal(pot[active], fpot[active])
+        assert np.all(acc[~active] == 7.0) and np.all(pot[~active] == 7.0)
+
+
 def test_quadrupole_node_far_field():
     """A distant compact cluster acts as one accepted node: the quadrupole term removes most of
     the monopole's error (what remains is octupole order)."""
