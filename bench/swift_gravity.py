@@ -61,7 +61,6 @@ import argparse
 import os
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -69,6 +68,8 @@ import h5py
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "bench"))
+from swift_sod import PEAK_OF, cpu_name, swift_header, work_folder  # noqa: E402
 T_END = 2e-5
 KERNELS = {b"Wendland-C2": ("Wendland C2", 3.0), b"Gadget-2 (spline kernel)": ("GADGET-2 spline", 2.8)}
 
@@ -108,24 +109,8 @@ InitialConditions:
   periodic: 0
 """
 
-# Linux carries a process's peak RSS across fork and exec: a child of this (large) process
-# would report at least this process's size.  So a fresh small interpreter forks the code and
-# writes the code's own ru_maxrss (KiB) and CPU seconds to the file argv[1], then exits with its
-# status.
-PEAK_OF = """import os, sys
-pid = os.fork()
-if pid == 0:
-    os.execvp(sys.argv[2], sys.argv[2:])
-_, status, usage = os.wait4(pid, 0)
-open(sys.argv[1], "w").write(f"{usage.ru_maxrss} {usage.ru_utime + usage.ru_stime}")
-sys.exit(os.waitstatus_to_exitcode(status))
-"""
-
-
 def model(name, n):
     """bench/gravity.py's particle sets: (pos, mass, galsph's spline softening support)."""
-    sys.path.insert(0, str(ROOT))
-    sys.path.insert(0, str(ROOT / "bench"))
     from gravity import model as bench_model
     return bench_model(name, n)
 
@@ -146,20 +131,7 @@ def write_ics(pos, mass, path, factor):
     shifted = pos - 0.5 * (lo + hi) + 0.5 * box
     n = len(mass)
     with h5py.File(path, "w") as f:
-        h = f.create_group("Header")
-        h.attrs["BoxSize"] = np.full(3, box)
-        h.attrs["NumPart_Total"] = [0, n, 0, 0, 0, 0]
-        h.attrs["NumPart_Total_HighWord"] = [0] * 6
-        h.attrs["NumPart_ThisFile"] = [0, n, 0, 0, 0, 0]
-        h.attrs["MassTable"] = [0.0] * 6
-        h.attrs["Time"] = 0.0
-        h.attrs["NumFilesPerSnapshot"] = 1
-        h.attrs["Flag_Entropy_ICs"] = 0
-        h.attrs["Dimension"] = 3
-        un = f.create_group("Units")
-        for name, k in (("length", "U_L"), ("mass", "U_M"), ("time", "U_t"),
-                        ("current", "U_I"), ("temperature", "U_T")):
-            un.attrs[f"Unit {name} in cgs ({k})"] = 1.0
+        swift_header(f, np.full(3, box), 1, n)
         g = f.create_group("PartType1")
         g["Coordinates"] = shifted
         g["Velocities"] = np.zeros_like(pos)
@@ -281,16 +253,9 @@ def main():
     kern = kernel_of(a.swift)
     if kernel_of(a.swift_checks) != kern:
         sys.exit("bench/swift_gravity.py: the two binaries have different softening kernels")
-    tmp = None
-    if a.workdir is None:
-        tmp = tempfile.TemporaryDirectory(prefix="swift_gravity_")
-        work = Path(tmp.name)
-    else:
-        work = a.workdir.resolve()
-        work.mkdir(parents=True, exist_ok=True)
+    tmp, work = work_folder(a.workdir, "swift_gravity_")
     n = int(a.n)
-    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo")
-                if l.startswith("model name")), "unknown CPU")
+    cpu = cpu_name()
     print(f"SWIFT self-gravity, open boundaries, N = {n}, {a.threads} thread(s), on {cpu} "
           f"({os.cpu_count()} cores); softening kernel {kern[0]}: eps = h / {kern[1]:g}",
           flush=True)

@@ -45,6 +45,40 @@ def galsph_ics(resolution):
     return R.prepare(RUNDIR, _overrides([f"ics.resolution={resolution}"]))
 
 
+def work_folder(path, prefix):
+    """(temporary folder or None, the folder the runs go to): `path`, or a temporary one."""
+    if path is None:
+        tmp = tempfile.TemporaryDirectory(prefix=prefix)
+        return tmp, Path(tmp.name)
+    path.resolve().mkdir(parents=True, exist_ok=True)
+    return None, path.resolve()
+
+
+def cpu_name():
+    return next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
+                 if line.startswith("model name")), "unknown CPU")
+
+
+def swift_header(f, box, ptype, n):
+    """Header and Units (cgs 1) of a SWIFT IC file with n particles of type ptype."""
+    h = f.create_group("Header")
+    counts = [0] * 6
+    counts[ptype] = n
+    h.attrs["BoxSize"] = box
+    h.attrs["NumPart_Total"] = counts
+    h.attrs["NumPart_Total_HighWord"] = [0] * 6
+    h.attrs["NumPart_ThisFile"] = counts
+    h.attrs["MassTable"] = [0.0] * 6
+    h.attrs["Time"] = 0.0
+    h.attrs["NumFilesPerSnapshot"] = 1
+    h.attrs["Flag_Entropy_ICs"] = 0
+    h.attrs["Dimension"] = 3
+    un = f.create_group("Units")
+    for name, k in (("length", "U_L"), ("mass", "U_M"), ("time", "U_t"),
+                    ("current", "U_I"), ("temperature", "U_T")):
+        un.attrs[f"Unit {name} in cgs ({k})"] = 1.0
+
+
 def write_swift_ics(s, path):
     """The ICs of setup s as a SWIFT/GADGET HDF5 IC file (InternalEnergy, Flag_Entropy_ICs 0)."""
     p, ics, sim = s.parts, s.config.ics, s.config.simulation
@@ -53,21 +87,8 @@ def write_swift_ics(s, path):
     rho = np.where(p.pos[:, 0] < x0, ics["left"]["rho"], ics["right"]["rho"])
     u = s.thermal["A"] * rho ** (gamma - 1.0) / (gamma - 1.0)
     with h5py.File(path, "w") as f:
-        h = f.create_group("Header")
         n = p.n
-        h.attrs["BoxSize"] = np.asarray(sim["box_size"], float)
-        h.attrs["NumPart_Total"] = [n, 0, 0, 0, 0, 0]
-        h.attrs["NumPart_Total_HighWord"] = [0] * 6
-        h.attrs["NumPart_ThisFile"] = [n, 0, 0, 0, 0, 0]
-        h.attrs["MassTable"] = [0.0] * 6
-        h.attrs["Time"] = 0.0
-        h.attrs["NumFilesPerSnapshot"] = 1
-        h.attrs["Flag_Entropy_ICs"] = 0
-        h.attrs["Dimension"] = 3
-        un = f.create_group("Units")
-        for name, k in (("length", "U_L"), ("mass", "U_M"), ("time", "U_t"),
-                        ("current", "U_I"), ("temperature", "U_T")):
-            un.attrs[f"Unit {name} in cgs ({k})"] = 1.0
+        swift_header(f, np.asarray(sim["box_size"], float), 0, n)
         g = f.create_group("PartType0")
         g["Coordinates"] = p.pos
         g["Velocities"] = p.vel
@@ -105,13 +126,14 @@ InitialConditions:
 
 # Linux carries a process's peak RSS across fork and exec: a child of this (large) process
 # would report at least this process's size.  So a fresh small interpreter forks the code and
-# writes the code's own ru_maxrss (KiB) to the file argv[1], then exits with its status.
+# writes the code's own ru_maxrss (KiB) and CPU seconds to the file argv[1], then exits with its
+# status.
 PEAK_OF = """import os, sys
 pid = os.fork()
 if pid == 0:
     os.execvp(sys.argv[2], sys.argv[2:])
 _, status, usage = os.wait4(pid, 0)
-open(sys.argv[1], "w").write(str(usage.ru_maxrss))
+open(sys.argv[1], "w").write(f"{usage.ru_maxrss} {usage.ru_utime + usage.ru_stime}")
 sys.exit(os.waitstatus_to_exitcode(status))
 """
 
@@ -127,7 +149,7 @@ def run_child(cmd, cwd, env):
     if code != 0:
         sys.exit(f"bench/swift_sod.py: {' '.join(cmd)} failed (exit {code}); see "
                  f"{cwd}/stdout.txt")
-    return wall, int(peak.read_text()) / 1024.0
+    return wall, int(peak.read_text().split()[0]) / 1024.0
 
 
 def l1_rho(pos, rho, t, s):
@@ -193,17 +215,10 @@ def main():
     a = ap.parse_args()
     if not os.access(a.swift, os.X_OK):
         sys.exit(f"bench/swift_sod.py: --swift {a.swift}: not an executable file")
-    tmp = None
-    if a.workdir is None:
-        tmp = tempfile.TemporaryDirectory(prefix="swift_sod_")
-        work = Path(tmp.name)
-    else:
-        work = a.workdir.resolve()
-        work.mkdir(parents=True, exist_ok=True)
+    tmp, work = work_folder(a.workdir, "swift_sod_")
     s = galsph_ics(a.resolution)
     write_swift_ics(s, work / "ics.hdf5")
-    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo")
-                if l.startswith("model name")), "unknown CPU")
+    cpu = cpu_name()
     print(f"SodShock_BCC_3D, N = {s.parts.n}, t = 0 -> {a.t_end:g}, on {cpu} "
           f"({os.cpu_count()} cores)", flush=True)
     run_galsph(work, max(a.threads), 0.1 * a.t_end, a.resolution, s)         # fills the numba cache

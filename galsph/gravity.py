@@ -165,6 +165,20 @@ def _fill_nodes(b, nodes, M, com, Q, cx, cy, cz):
 
 
 @njit(cache=True, inline="always")
+def _node_rows(nodes, M, com, Q, short, cx, cy, cz):
+    """(float64 rows with absolute positions, float32 rows relative to (cx, cy, cz)) of the
+    listed nodes: the first for TreePM's short range, the second for open boundaries (the other
+    one empty)."""
+    if short:
+        b = np.empty((10, nodes.shape[0]))
+        _fill_nodes(b, nodes, M, com, Q, 0.0, 0.0, 0.0)
+        return b, np.empty((10, 0), np.float32)
+    b32 = np.empty((10, nodes.shape[0]), np.float32)
+    _fill_nodes(b32, nodes, M, com, Q, cx, cy, cz)
+    return np.empty((10, 0)), b32
+
+
+@njit(cache=True, inline="always")
 def _n_particles(leaves, count):
     n = 0
     for t in range(leaves.shape[0]):
@@ -507,14 +521,7 @@ def tree_walk(start, count, first, nchild, W, supers, group_lo, group_hi, groups
         sx = W[sg, 0]
         sy = W[sg, 1]
         sz = W[sg, 2]
-        if short:
-            bs = np.empty((10, n_shared))
-            _fill_nodes(bs, shared[:n_shared], M, com, Q, 0.0, 0.0, 0.0)
-            bs32 = np.empty((10, 0), np.float32)
-        else:
-            bs32 = np.empty((10, n_shared), np.float32)
-            _fill_nodes(bs32, shared[:n_shared], M, com, Q, sx, sy, sz)
-            bs = np.empty((10, 0))
+        bs, bs32 = _node_rows(shared[:n_shared], M, com, Q, short, sx, sy, sz)
         for gi in range(group_lo[si], group_hi[si]):
             g = groups[gi]
             s = start[g]
@@ -526,14 +533,7 @@ def tree_walk(start, count, first, nchild, W, supers, group_lo, group_hi, groups
             cx = W[g, 0]
             cy = W[g, 1]
             cz = W[g, 2]
-            if short:
-                bn = np.empty((10, n_nodes))
-                _fill_nodes(bn, nodes[:n_nodes], M, com, Q, 0.0, 0.0, 0.0)
-                bn32 = np.empty((10, 0), np.float32)
-            else:
-                bn32 = np.empty((10, n_nodes), np.float32)
-                _fill_nodes(bn32, nodes[:n_nodes], M, com, Q, cx, cy, cz)
-                bn = np.empty((10, 0))
+            bn, bn32 = _node_rows(nodes[:n_nodes], M, com, Q, short, cx, cy, cz)
             nf = _n_particles(far[:n_far], count)
             bf = np.empty((4, nf), np.float32)
             jf = np.empty(nf, np.int64)
