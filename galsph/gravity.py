@@ -26,10 +26,11 @@ box):
     "bh":        l < theta d                                     (Barnes & Hut 1986)
     "relative":  G M l^2 / d^4 <= alpha |a_old|_min over the group  (GADGET-2 relative criterion)
 The groups of a super-group (a node of <= SUPER_SIZE particles) share the top of their walks: the
-nodes accepted for the super-group's box are accepted for each box inside it.  The sums over
-accepted nodes and over particles beyond every softening run in float32 on positions relative to
-the group's centre (as SWIFT's gravity does); the softened pairs and TreePM's short range in
-float64.
+nodes accepted for the super-group's box are accepted for each box inside it.  With open
+boundaries the sums over accepted nodes and over particles beyond every softening run in float32
+on positions relative to the box centre of the group (of the super-group for its shared nodes),
+as SWIFT's gravity does; the softened pairs and TreePM's short range in float64.  (float32 r^-7
+overflows below r ~ 3e-6 length units: softenings are far larger in any unit system used.)
 """
 from __future__ import annotations
 
@@ -388,11 +389,12 @@ def _room(a, n, need):
 @njit(cache=True, inline="always")
 def _walk_super(first, nchild, W, s, hg, amin, amax, relative, th2, alpha, G, period,
                 short_max2, r_cut2):
-    """The walk of super-group s (a node holding several walk groups): the nodes accepted for its
-    whole box (so for each group inside it) and the frontier, the nodes it does not accept
-    that some group inside might: leaves, and nodes small enough to pass the size test at the
-    farthest point of the box (size^2 < theta^2 d_max^2, or G M l^2 <= alpha a_max d_max^4).
-    Every other node is opened here for all its groups at once."""
+    """The walk of super-group s (a node holding one or more walk groups): the nodes accepted for
+    its whole box (so for each group inside it) and the frontier, the nodes it does not accept
+    that its groups walk on from: leaves, and nodes small enough to pass the size test at the
+    farthest point of the box (size^2 < theta^2 d_max^2, or G M l^2 <= alpha a_max d_max^4, and
+    for TreePM size <= SHORT_NODE r_s), which some group inside might accept.  Every other node
+    is opened here for all its groups at once."""
     nodes = np.empty(256, np.int64)
     front = np.empty(64, np.int64)
     stack = np.empty(64, np.int64)
@@ -660,7 +662,11 @@ def walk_groups(tree, active):
     group_lo = np.searchsorted(g0, tree.start[supers])
     group_hi = np.searchsorted(g0, tree.start[supers] + tree.count[supers])
     keep = group_hi > group_lo
-    return supers[keep], group_lo[keep], group_hi[keep], groups
+    supers, group_lo, group_hi = supers[keep], group_lo[keep], group_hi[keep]
+    last = groups[group_hi - 1]                 # each group must lie inside its super-group
+    if np.any(tree.start[last] + tree.count[last] > tree.start[supers] + tree.count[supers]):
+        raise ValueError(f"the tree's walk groups exceed SUPER_SIZE = {SUPER_SIZE} particles")
+    return supers, group_lo, group_hi, groups
 
 
 def periodic_mesh(n_particles):

@@ -104,6 +104,20 @@ def test_active_subset_gets_the_forces_of_the_full_walk():
         assert np.all(acc[~active] == 7.0) and np.all(pot[~active] == 7.0)
 
 
+def test_walk_groups_must_fit_in_a_super_group():
+    from galsph import tree as treemod
+    pos, mass = _uniform_cube(3000)
+    order = treemod.sort_order(pos, np.zeros(3))
+    h = np.full(3000, 0.01)
+    tr = treemod.build(pos[order], h, np.zeros(3), group_size=4 * gravity.SUPER_SIZE)
+    with pytest.raises(ValueError, match="SUPER_SIZE"):
+        gravity.tree_accelerations(tr, pos[order], mass, h)
+    none = np.zeros(3000, np.bool_)
+    tr = treemod.build(pos[order], h, np.zeros(3))
+    acc, pot, _ = gravity.tree_accelerations(tr, pos[order], mass, h, active=none)
+    assert not acc.any() and not pot.any()
+
+
 def test_quadrupole_node_far_field():
     """A distant compact cluster acts as one accepted node: the quadrupole term removes most of
     the monopole's error (what remains is octupole order)."""
