@@ -644,29 +644,11 @@ def tree_accelerations(tree, pos, mass, soft, *, opening="bh", theta=0.7, err_to
     acc, pot, n_inter = out if out is not None else (np.zeros((n, 3)), np.zeros(n),
                                                      np.zeros(n, np.int64))
     W = walk_nodes(tree.lo, tree.hi, com, size, hs, M)
-    supers, group_lo, group_hi, groups = walk_groups(tree, active)
+    supers, group_lo, group_hi, groups = treemod.super_groups(tree, active, SUPER_SIZE)
     tree_walk(tree.start, tree.count, tree.first_child, tree.n_child, W, supers, group_lo,
               group_hi, groups, M, com, Q, pos, mass, soft, a_mag, active, relative, theta,
               err_tol_force, G, period, r_s, r_cut, acc, pot, n_inter)
     return acc, pot, n_inter
-
-
-def walk_groups(tree, active):
-    """The gravity walk's groups (the tree's walk groups holding an active particle) and the
-    super-groups sharing a walk: the largest nodes with <= SUPER_SIZE particles, those holding
-    an active group; super-group si holds groups[group_lo[si]:group_hi[si]]."""
-    groups = treemod.walk_args(tree, active)[-1]
-    supers = treemod._groups(tree.count, tree.first_child, tree.n_child, SUPER_SIZE)
-    supers = supers[np.argsort(tree.start[supers], kind="stable")]
-    g0 = tree.start[groups]
-    group_lo = np.searchsorted(g0, tree.start[supers])
-    group_hi = np.searchsorted(g0, tree.start[supers] + tree.count[supers])
-    keep = group_hi > group_lo
-    supers, group_lo, group_hi = supers[keep], group_lo[keep], group_hi[keep]
-    last = groups[group_hi - 1]                 # each group must lie inside its super-group
-    if np.any(tree.start[last] + tree.count[last] > tree.start[supers] + tree.count[supers]):
-        raise ValueError(f"the tree's walk groups exceed SUPER_SIZE = {SUPER_SIZE} particles")
-    return supers, group_lo, group_hi, groups
 
 
 def periodic_mesh(n_particles):

@@ -128,7 +128,7 @@ def drift_predict(pos, vel, vel_full, acc, acc_grav, acc_pm, acc_ext, A, A_full,
             h[i] *= math.exp(min(max(div_v[i] * ddt / dim, -0.7), 0.7))
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def kick(idx, time_bin, ti_begin, t_a, T, ticks, comoving, K, dK, x0, dx, vel, vel_full, acc,
          acc_grav, acc_pm, acc_ext, A, A_full, dAdt, A_min, close, f_pm):
     """Half kicks of the particles idx (step dt = T / 2^b from t_0 = t_a + T ti_begin / ticks),
@@ -142,7 +142,7 @@ def kick(idx, time_bin, ti_begin, t_a, T, ticks, comoving, K, dK, x0, dx, vel, v
     An empty acc_grav, acc_pm or acc_ext is zero."""
     floor = A_min.shape[0] > 0
     g, pm, ext = acc_grav.shape[0] > 0, acc_pm.shape[0] > 0, acc_ext.shape[0] > 0
-    for t in range(idx.shape[0]):
+    for t in prange(idx.shape[0]):
         i = idx[t]
         half = 0.5 * (T / float(np.int64(1) << time_bin[i]))
         if comoving:
@@ -193,23 +193,22 @@ def gradient_fields(vel, acc, acc_grav, acc_pm, acc_ext, f_v, f_h, f_g, f_e, f_u
                                  acc_ext, f_e, g, pm, ext)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def state_ok(idx, ptype, acc, acc_grav, acc_pm, acc_ext, pos, vel, vel_full, dAdt, mass, A,
              A_full, h, rho_bar, P_bar):
     """True if every particle of idx has finite state and the gas has A > 0, rho_bar > 0
     (an empty acc_grav, acc_pm or acc_ext: none)."""
     g, pm, ext = acc_grav.shape[0] > 0, acc_pm.shape[0] > 0, acc_ext.shape[0] > 0
-    for t in range(idx.shape[0]):
+    bad = 0
+    for t in prange(idx.shape[0]):
         i = idx[t]
         s = dAdt[i] + mass[i] + A[i] + A_full[i] + h[i] + rho_bar[i] + P_bar[i]
         for k in range(3):
             s = _kicked(s + pos[i, k] + vel[i, k] + vel_full[i, k], i, k, acc, 1.0, acc_grav,
                         1.0, acc_pm, 1.0, acc_ext, 1.0, g, pm, ext)
-        if not np.isfinite(s):          # an inf, a NaN, or an overflow of the sum: look closer
-            return False
-        if ptype[i] == 0 and not (A[i] > 0.0 and rho_bar[i] > 0.0):
-            return False
-    return True
+        # an inf, a NaN, or an overflow of the sum (the caller looks closer), or A, rho_bar <= 0
+        bad += (not np.isfinite(s)) or (ptype[i] == 0 and not (A[i] > 0.0 and rho_bar[i] > 0.0))
+    return bad == 0
 
 
 @njit(cache=True)

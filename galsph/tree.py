@@ -228,6 +228,24 @@ def walk_args(tree: Tree, select: np.ndarray | None = None) -> tuple:
             tree.hmax, groups)
 
 
+def super_groups(tree: Tree, select: np.ndarray, size: int) -> tuple:
+    """The walk groups holding a selected particle and the super-groups sharing a walk over
+    them: the largest nodes with <= size particles, those holding such a group; super-group si
+    holds groups[group_lo[si]:group_hi[si]].  Returns (supers, group_lo, group_hi, groups)."""
+    groups = walk_args(tree, select)[-1]
+    supers = _groups(tree.count, tree.first_child, tree.n_child, size)
+    supers = supers[np.argsort(tree.start[supers], kind="stable")]
+    g0 = tree.start[groups]
+    group_lo = np.searchsorted(g0, tree.start[supers])
+    group_hi = np.searchsorted(g0, tree.start[supers] + tree.count[supers])
+    keep = group_hi > group_lo
+    supers, group_lo, group_hi = supers[keep], group_lo[keep], group_hi[keep]
+    last = groups[group_hi - 1]                 # each group must lie inside its super-group
+    if np.any(tree.start[last] + tree.count[last] > tree.start[supers] + tree.count[supers]):
+        raise ValueError(f"the tree's walk groups exceed the super-group size ({size} particles)")
+    return supers, group_lo, group_hi, groups
+
+
 @njit(cache=True, parallel=True)
 def _leaf_bounds(leaves, start, count, pos, h, lo, hi, hmax):
     """Bounding box and largest support radius of each leaf's particles."""
@@ -484,6 +502,28 @@ def runs_in_reach(lr, lb, nb, xi, yi, zi, R2, symmetric, exact, runs):
         runs[q, 1] = b
         q += 1
     return q
+
+
+@njit(cache=True, inline="always")
+def group_boxes(lr, lb, nb, lo, hi, R, exact, glr, glb):
+    """The candidate boxes of a super-group's buffer that a group (node box lo, hi, inside the
+    super-group's) can reach: within R of its box or within their own largest H (lb[b, 6] =
+    H^2), into glr, glb (every box if not exact); returns their number.  The buffer's positions
+    are shifted to the images nearest the super-group, so its gaps need no periodic wrap."""
+    n = 0
+    for b in range(nb):
+        gx = max(lb[b, 0] - hi[0], 0.0, lo[0] - lb[b, 3])
+        gy = max(lb[b, 1] - hi[1], 0.0, lo[1] - lb[b, 4])
+        gz = max(lb[b, 2] - hi[2], 0.0, lo[2] - lb[b, 5])
+        g2 = gx * gx + gy * gy + gz * gz
+        if exact and g2 >= R * R and g2 >= lb[b, 6]:
+            continue
+        glr[n, 0] = lr[b, 0]
+        glr[n, 1] = lr[b, 1]
+        for k in range(7):
+            glb[n, k] = lb[b, k]
+        n += 1
+    return n
 
 
 @njit(cache=True, inline="always")

@@ -125,7 +125,7 @@ MUTANTS = {
         "galsph/gravity.py", "_nodes_sum(bs32, np.float32(xi - sx)", "_nodes_sum(bs32, np.float32(xi - cx)",
         ("tests/test_gravity.py",)),
     "gravity: super-groups holding a single walk group skipped": Mutant(
-        "galsph/gravity.py", "keep = group_hi > group_lo\n", "keep = group_hi > group_lo + 1\n",
+        "galsph/tree.py", "keep = group_hi > group_lo\n", "keep = group_hi > group_lo + 1\n",
         ("tests/test_gravity.py",)),
     "cosmology: z = 1/a instead of 1/a - 1": Mutant(
         "physics/cosmology.py", "np.exp(-np.asarray(x, dtype=float)) - 1.0",
@@ -163,6 +163,12 @@ MUTANTS = {
     "neighbour boxes skipped by H_i alone in the symmetric scans": Mutant(
         "galsph/tree.py", "if g2 >= R2 and (not symmetric or g2 >= lb[l, 6]):", "if g2 >= R2:",
         ("tests/test_tree.py", H)),
+    "force pass: a group's candidate boxes taken by its H alone": Mutant(
+        "galsph/tree.py", "if exact and g2 >= R * R and g2 >= lb[b, 6]:", "if exact and g2 >= R * R:",
+        (H,)),
+    "force pass: a super-group's search radius from its first half": Mutant(
+        "galsph/hydro/force.py", "for i in range(tstart[sup], tstart[sup] + tcount[sup]):",
+        "for i in range(tstart[sup], tstart[sup] + tcount[sup] // 2):", (H,)),
     "h bisection brackets carried over from the previous group of a chunk": Mutant(
         "galsph/hydro/density.py", "                hi_b[i - s] = np.inf\n", "", (H,)),
     "periodic box gap without the minimum image": Mutant(

@@ -110,7 +110,7 @@ def test_walk_groups_must_fit_in_a_super_group():
     order = treemod.sort_order(pos, np.zeros(3))
     h = np.full(3000, 0.01)
     tr = treemod.build(pos[order], h, np.zeros(3), group_size=4 * gravity.SUPER_SIZE)
-    with pytest.raises(ValueError, match="SUPER_SIZE"):
+    with pytest.raises(ValueError, match="super-group size"):
         gravity.tree_accelerations(tr, pos[order], mass, h)
     none = np.zeros(3000, np.bool_)
     tr = treemod.build(pos[order], h, np.zeros(3))

@@ -35,13 +35,16 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import kernels
-from ..tree import walk_args
+from ..tree import super_groups, walk_args
 from . import psph, sph
 from .density import HIT_H_MAX, solve_h_and_sums
 from .force import force_pass
 from .viscosity import balsara, cullen_dehnen_update
 
 SCHEMES = {psph.NAME: psph, sph.NAME: sph}
+# particles of a super-group at most: the groups of the tree inside it share one candidate
+# search and one table of the candidates' quantities in the force pass
+SUPER_SIZE = 384
 SCHEME_API = ("NAME", "weights", "finish_density", "entropy_from_u", "coupling_weights",
               "entropy_rate", "predict", "thermal_energy")
 
@@ -245,8 +248,9 @@ class Hydro:
             u = parts.A * parts.rho_bar ** (p.gamma - 1.0) / (p.gamma - 1.0)
         else:
             u = parts.P_bar                     # not read
-        force_pass(*walk_args(tree, active), parts.pos, parts.vel, parts.mass, parts.h, x, Q,
-                   s.F, parts.rho, parts.c, s.alpha_eff, div,
+        supers, group_lo, group_hi, groups = super_groups(tree, active, SUPER_SIZE)
+        force_pass(*walk_args(tree)[:7], groups, supers, group_lo, group_hi, parts.pos,
+                   parts.vel, parts.mass, parts.h, x, Q, s.F, parts.rho, parts.c, s.alpha_eff, div,
                    parts.time_bin, Z, active, self.period, p.dim, self.kid, self.sigma,
                    u, parts.P_bar, p.conductivity, hubble_a2, fac_mu,
                    parts.acc, s.du_visc, parts.v_sig, s.R, s.max_ngb_bin,
