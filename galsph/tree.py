@@ -331,6 +331,52 @@ def _grown(ranges, shifts, n):
     return r2, s2
 
 
+@njit(cache=True, inline="always")
+def _leaf_range(k, lo1, hi1, tree_start, tree_count, tlo, thi, period, ranges, shifts, nr):
+    """Row nr of ranges and shifts (gather_ranges) for leaf k seen from the box lo1, hi1."""
+    if nr >= ranges.shape[0]:
+        ranges, shifts = _grown(ranges, shifts, nr)
+    ranges[nr, 0] = tree_start[k]
+    ranges[nr, 1] = tree_start[k] + tree_count[k]
+    ranges[nr, 2] = k
+    exact = 1.0
+    for d in range(3):
+        L = period[d]
+        sh = 0.0
+        if L > 0.0:
+            dc = 0.5 * (tlo[k, d] + thi[k, d]) - 0.5 * (lo1[d] + hi1[d])
+            if dc >= 0.5 * L:             # |dc| < 1.5 L
+                sh = -L
+            elif dc < -0.5 * L:
+                sh = L
+            span = abs(dc + sh) + 0.5 * (thi[k, d] - tlo[k, d]) + 0.5 * (hi1[d] - lo1[d])
+            if span >= 0.5 * L:
+                exact = 0.0
+        shifts[nr, d] = sh
+    shifts[nr, 3] = exact
+    return ranges, shifts
+
+
+@njit(cache=True)
+def ranges_within(within, n_within, tree_start, tree_count, tlo, thi, node, radius, period,
+                  ranges, shifts):
+    """gather_ranges(node, radius, not symmetric) from the leaves of such a walk for a node
+    containing `node` with a radius at least as large (within[:n_within], its ranges): the same
+    leaves, in the same order and with the same shifts, without walking the tree again (the
+    test of each leaf is the walk's; its ancestors pass whenever it does)."""
+    nr = np.int64(0)
+    lo1 = tlo[node]
+    hi1 = thi[node]
+    for q in range(n_within):
+        k = within[q, 2]
+        if box_gap2(lo1, hi1, tlo[k], thi[k], period) >= radius * radius:
+            continue
+        ranges, shifts = _leaf_range(k, lo1, hi1, tree_start, tree_count, tlo, thi, period,
+                                     ranges, shifts, nr)
+        nr += 1
+    return ranges, shifts, nr
+
+
 @njit(cache=True)
 def gather_ranges(tree_start, tree_count, first, nchild, tlo, thi, thmax,
                   node, radius, symmetric, period, ranges, shifts):
@@ -356,26 +402,8 @@ def gather_ranges(tree_start, tree_count, first, nchild, tlo, thi, thmax,
         if box_gap2(lo1, hi1, tlo[k], thi[k], period) >= r * r:
             continue
         if first[k] < 0:
-            if nr >= ranges.shape[0]:
-                ranges, shifts = _grown(ranges, shifts, nr)
-            ranges[nr, 0] = tree_start[k]
-            ranges[nr, 1] = tree_start[k] + tree_count[k]
-            ranges[nr, 2] = k
-            exact = 1.0
-            for d in range(3):
-                L = period[d]
-                sh = 0.0
-                if L > 0.0:
-                    dc = 0.5 * (tlo[k, d] + thi[k, d]) - 0.5 * (lo1[d] + hi1[d])
-                    if dc >= 0.5 * L:             # |dc| < 1.5 L
-                        sh = -L
-                    elif dc < -0.5 * L:
-                        sh = L
-                    span = abs(dc + sh) + 0.5 * (thi[k, d] - tlo[k, d]) + 0.5 * (hi1[d] - lo1[d])
-                    if span >= 0.5 * L:
-                        exact = 0.0
-                shifts[nr, d] = sh
-            shifts[nr, 3] = exact
+            ranges, shifts = _leaf_range(k, lo1, hi1, tree_start, tree_count, tlo, thi, period,
+                                         ranges, shifts, nr)
             nr += 1
         else:
             for c in range(first[k], first[k] + nchild[k]):
@@ -404,6 +432,13 @@ def collect_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, node, rad
     shifts = np.empty((64, 4))
     ranges, shifts, nr = gather_ranges(tstart, tcount, first, nchild, tlo, thi, thmax,
                                        node, radius, symmetric, period, ranges, shifts)
+    return copy_candidates(ranges, shifts, nr, pos, h, cj, cx, only, lr, lb, runs)
+
+
+@njit(cache=True)
+def copy_candidates(ranges, shifts, nr, pos, h, cj, cx, only, lr, lb, runs):
+    """The candidates of the leaf ranges (gather_ranges) into the buffers of
+    collect_candidates; returns what it returns."""
     total = 0
     exact = True
     for r in range(nr):

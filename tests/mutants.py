@@ -169,6 +169,9 @@ MUTANTS = {
     "force pass: a super-group's search radius from its first half": Mutant(
         "galsph/hydro/force.py", "for i in range(tstart[sup], tstart[sup] + tcount[sup]):",
         "for i in range(tstart[sup], tstart[sup] + tcount[sup] // 2):", (H,)),
+    "density pass: a super-group's walk without the groups' 5 % margin": Mutant(
+        "galsph/hydro/density.py", "sup, 1.05 * sradius, NOT_SYMMETRIC, period,",
+        "sup, sradius, NOT_SYMMETRIC, period,", (H,)),
     "h bisection brackets carried over from the previous group of a chunk": Mutant(
         "galsph/hydro/density.py", "                hi_b[i - s] = np.inf\n", "", (H,)),
     "periodic box gap without the minimum image": Mutant(

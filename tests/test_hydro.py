@@ -63,6 +63,23 @@ def test_h_iteration_converges_on_clustered_particles(dim, n_ngb):
     np.testing.assert_allclose(p.rho, W @ p.mass, rtol=1e-12)
 
 
+def test_h_grown_within_the_search_margin_gives_the_brute_force_sums():
+    """H started 3 % short of its converged value, inside the 5 % margin of the walks of the
+    groups and super-groups: the solve converges to the brute-force sums, no neighbour it grew
+    into missed (the clump makes H differ within a super-group)."""
+    rng = np.random.default_rng(12)
+    n = 1500
+    pos = rng.random((n, 3))
+    pos[: n // 3] = 0.5 + 0.05 * rng.random((n // 3, 3))
+    period = np.ones(3)
+    p, t, hy = _state(pos, np.full(n, 1.0 / n), 1.0, period)
+    p.h *= 0.97
+    hy.density(p, t, np.ones(n, bool))
+    N, W = _brute_number(p, period, 3)
+    assert np.max(np.abs(N - 48.0)) <= 1e-3 * 48.0
+    np.testing.assert_allclose(p.rho, W @ p.mass, rtol=1e-12)
+
+
 def test_h_failure_is_reported_not_accepted():
     rng = np.random.default_rng(2)
     pos = rng.random((500, 3))

@@ -42,8 +42,8 @@ from .force import force_pass
 from .viscosity import balsara, cullen_dehnen_update
 
 SCHEMES = {psph.NAME: psph, sph.NAME: sph}
-# particles of a super-group at most: the groups of the tree inside it share one candidate
-# search and one table of the candidates' quantities in the force pass
+# particles of a super-group at most: the groups of the tree inside it share one walk of the
+# tree (and in the force pass one table of the candidates' quantities)
 SUPER_SIZE = 384
 SCHEME_API = ("NAME", "weights", "finish_density", "entropy_from_u", "coupling_weights",
               "entropy_rate", "predict", "thermal_energy")
@@ -206,7 +206,9 @@ class Hydro:
         p = self.p
         s = self.state(parts)
         x = self.scheme.weights(parts.mass, parts.A, p.gamma)
-        solve_h_and_sums(*walk_args(tree, sel), parts.pos, vel, acc, parts.mass, x,
+        supers, group_lo, group_hi, groups = super_groups(tree, sel, SUPER_SIZE)
+        solve_h_and_sums(*walk_args(tree)[:7], groups, supers, group_lo, group_hi, parts.pos,
+                         vel, acc, parts.mass, x,
                          parts.h, sel, self.period, p.dim, self.kid, self.sigma, self.kappa,
                          p.n_ngb, tol, p.h_min, self.h_max, p.h_max_iterations,
                          (parts.rho, s.y, s.F, parts.div_v, parts.curl_v, s.shear2, s.ddiv_dt),

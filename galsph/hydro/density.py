@@ -25,8 +25,8 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import FASTMATH, w_and_dw
-from ..tree import (NOT_SYMMETRIC, candidate_buffers, chunk_bounds, collect_candidates, n_chunks,
-                    separation)
+from ..tree import (NOT_SYMMETRIC, candidate_buffers, chunk_bounds, collect_candidates,
+                    copy_candidates, gather_ranges, n_chunks, ranges_within, separation)
 from .viscosity import gradient_estimates
 
 NOT_CONVERGED = 1
@@ -209,16 +209,22 @@ def _final_sums(i, lx, m, h, vel, acc, kernel, dim, sigma, with_acc, out, with_g
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
-def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
-                     pos, vel, acc, mass, x, h, active, period,
+def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups, supers, group_lo,
+                     group_hi, pos, vel, acc, mass, x, h, active, period,
                      dim, kernel, sigma, kappa, n_ngb, tol, h_min, h_max, max_iter,
                      out, with_grad, status, with_acc, gas):
     """Iterate H_i to kappa_d H^d n_i = N_ngb for active particles, then accumulate the sums
     over the neighbours j with gas[j] (and i itself) into out = (rho, y, F, div v, |curl v|,
-    S:S, d(div v)/dt), the last four only if with_grad."""
-    nch = n_chunks(groups.shape[0])
-    for ch in prange(nch):              # scratch buffers per chunk of groups, not per group
+    S:S, d(div v)/dt), the last four only if with_grad.  The groups of a super-group (supers[si]
+    holds groups[group_lo[si]:group_hi[si]], tree.super_groups) take their leaves from one walk
+    of the tree for all of them (ranges_within); a group whose H outgrow it walks on its own."""
+    nch = n_chunks(supers.shape[0])
+    for ch in prange(nch):              # scratch buffers per chunk of super-groups, not per group
         cj, cx, lr, lb, runs = candidate_buffers()
+        sranges = np.empty((64, 3), np.int64)
+        sshifts = np.empty((64, 4))
+        ranges = np.empty((64, 3), np.int64)
+        shifts = np.empty((64, 4))
         lk = np.empty(512, np.int64)
         lj = np.empty(256, np.int64)
         lx = np.empty((N_ROWS, 256))
@@ -227,107 +233,131 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups,
         lo_b = np.empty(64)
         hi_b = np.empty(64)
         iters = np.empty(64, np.int64)
-        g0, g1 = chunk_bounds(ch, nch, groups.shape[0])
-        for gi in range(g0, g1):
-            group = groups[gi]
-            s = tstart[group]
-            e = s + tcount[group]
-            m = e - s
-            if m > todo.shape[0]:
-                todo = np.empty(m, np.bool_)
-                lo_b = np.empty(m)
-                hi_b = np.empty(m)
-                iters = np.empty(m, np.int64)
-            radius = 0.0
-            n_todo = 0
-            for i in range(s, e):
-                todo[i - s] = False
-                lo_b[i - s] = 0.0
-                hi_b[i - s] = np.inf
-                iters[i - s] = 0
+        s0, s1 = chunk_bounds(ch, nch, supers.shape[0])
+        for si in range(s0, s1):
+            sup = supers[si]
+            sradius = 0.0
+            any_active = False
+            for i in range(tstart[sup], tstart[sup] + tcount[sup]):
                 if active[i]:
-                    todo[i - s] = True
-                    n_todo += 1
-                    status[i] = 0
-                    radius = max(radius, h[i])
-            if n_todo == 0:
+                    any_active = True
+                    sradius = max(sradius, h[i])
+            if not any_active:
                 continue
-            radius *= 1.05
-            while True:
-                # (its reach, ~1.05 H, is too short for skipping boxes to pay)
-                cj, cx, nc, exact, lr, lb, runs, _ = collect_candidates(
-                    tstart, tcount, first, nchild, tlo, thi, thmax, group, radius, NOT_SYMMETRIC,
-                    period, pos, h, cj, cx, gas, lr, lb, runs)
-                need = 0.0
+            # one walk for the groups inside (their radius is 1.05 times their largest H)
+            sranges, sshifts, nsr = gather_ranges(tstart, tcount, first, nchild, tlo, thi, thmax,
+                                                  sup, 1.05 * sradius, NOT_SYMMETRIC, period,
+                                                  sranges, sshifts)
+            for gi in range(group_lo[si], group_hi[si]):
+                group = groups[gi]
+                s = tstart[group]
+                e = s + tcount[group]
+                m = e - s
+                if m > todo.shape[0]:
+                    todo = np.empty(m, np.bool_)
+                    lo_b = np.empty(m)
+                    hi_b = np.empty(m)
+                    iters = np.empty(m, np.int64)
+                radius = 0.0
+                n_todo = 0
                 for i in range(s, e):
-                    k = i - s
-                    if not todo[k]:
-                        continue
-                    H = min(max(h[i], h_min), h_max)
-                    R = 0.0
-                    nl = 0
-                    done = False
-                    fresh = False
-                    while True:
-                        if H > radius:
-                            need = max(need, H)
-                            break
-                        if H > R:
-                            R = min(radius, 1.05 * H)
-                            if lk.shape[0] < nc:
-                                lk = np.empty(cj.shape[0], np.int64)
-                            lj, lx, nl = _local_list(i, R, cj, cx, nc, exact, period, pos, mass,
-                                                     x, vel, acc, with_acc, not gas[i], lj, lx, lk)
-                        if iters[k] == 0:
-                            # first try: all sums at once, kept if H is already converged
-                            h[i] = H
-                            n, dn = _final_sums(i, lx, nl, h, vel, acc, kernel, dim, sigma,
-                                                with_acc, out, with_grad, M)
-                        else:
-                            n, dn = _number_sums(H, lx, nl, kernel, dim, sigma)
-                        N = kappa * H ** dim * n
-                        if abs(N - n_ngb) <= tol * n_ngb:
-                            done = True
-                            fresh = iters[k] == 0
-                            break
-                        if N < n_ngb:
-                            lo_b[k] = max(lo_b[k], H)
-                            if H >= h_max:
-                                status[i] = HIT_H_MAX
+                    todo[i - s] = False
+                    lo_b[i - s] = 0.0
+                    hi_b[i - s] = np.inf
+                    iters[i - s] = 0
+                    if active[i]:
+                        todo[i - s] = True
+                        n_todo += 1
+                        status[i] = 0
+                        radius = max(radius, h[i])
+                if n_todo == 0:
+                    continue
+                radius *= 1.05
+                own_walk = False
+                while True:
+                    # (its reach, ~1.05 H, is too short for skipping boxes to pay)
+                    if own_walk:            # beyond the super-group's walk: the group's own
+                        cj, cx, nc, exact, lr, lb, runs, _ = collect_candidates(
+                            tstart, tcount, first, nchild, tlo, thi, thmax, group, radius,
+                            NOT_SYMMETRIC, period, pos, h, cj, cx, gas, lr, lb, runs)
+                    else:
+                        ranges, shifts, nr = ranges_within(sranges, nsr, tstart, tcount, tlo,
+                                                           thi, group, radius, period, ranges,
+                                                           shifts)
+                        cj, cx, nc, exact, lr, lb, runs, _ = copy_candidates(
+                            ranges, shifts, nr, pos, h, cj, cx, gas, lr, lb, runs)
+                    need = 0.0
+                    for i in range(s, e):
+                        k = i - s
+                        if not todo[k]:
+                            continue
+                        H = min(max(h[i], h_min), h_max)
+                        R = 0.0
+                        nl = 0
+                        done = False
+                        fresh = False
+                        while True:
+                            if H > radius:
+                                need = max(need, H)
+                                break
+                            if H > R:
+                                R = min(radius, 1.05 * H)
+                                if lk.shape[0] < nc:
+                                    lk = np.empty(cj.shape[0], np.int64)
+                                lj, lx, nl = _local_list(i, R, cj, cx, nc, exact, period, pos,
+                                                         mass, x, vel, acc, with_acc, not gas[i],
+                                                         lj, lx, lk)
+                            if iters[k] == 0:
+                                # first try: all sums at once, kept if H is already converged
+                                h[i] = H
+                                n, dn = _final_sums(i, lx, nl, h, vel, acc, kernel, dim, sigma,
+                                                    with_acc, out, with_grad, M)
+                            else:
+                                n, dn = _number_sums(H, lx, nl, kernel, dim, sigma)
+                            N = kappa * H ** dim * n
+                            if abs(N - n_ngb) <= tol * n_ngb:
+                                done = True
+                                fresh = iters[k] == 0
+                                break
+                            if N < n_ngb:
+                                lo_b[k] = max(lo_b[k], H)
+                                if H >= h_max:
+                                    status[i] = HIT_H_MAX
+                                    done = True
+                                    break
+                            else:
+                                hi_b[k] = min(hi_b[k], H)
+                                if H <= h_min:
+                                    done = True
+                                    break
+                            iters[k] += 1
+                            if iters[k] > max_iter or hi_b[k] - lo_b[k] < 1e-12 * H:
+                                status[i] = NOT_CONVERGED
                                 done = True
                                 break
-                        else:
-                            hi_b[k] = min(hi_b[k], H)
-                            if H <= h_min:
-                                done = True
-                                break
-                        iters[k] += 1
-                        if iters[k] > max_iter or hi_b[k] - lo_b[k] < 1e-12 * H:
-                            status[i] = NOT_CONVERGED
-                            done = True
-                            break
-                        slope = dim + H * dn / n
-                        if slope > 0.1 * dim:
-                            dln = (math.log(n_ngb) - math.log(N)) / slope
-                            dln = min(max(dln, -0.5), 0.5)
-                        else:
-                            dln = 0.25 if N < n_ngb else -0.25
-                        Hn = H * math.exp(dln)
-                        if Hn <= lo_b[k] or Hn >= hi_b[k]:
-                            if hi_b[k] < np.inf and lo_b[k] > 0.0:
-                                Hn = math.sqrt(lo_b[k] * hi_b[k])
-                            elif hi_b[k] < np.inf:
-                                Hn = 0.5 * (lo_b[k] + hi_b[k])
-                        H = min(max(Hn, h_min), h_max)
-                    h[i] = H
-                    if done:
-                        todo[k] = False
-                        if not fresh:
-                            _final_sums(i, lx, nl, h, vel, acc, kernel, dim, sigma, with_acc,
-                                        out, with_grad, M)
-                if need == 0.0:
-                    break
-                radius = 1.1 * need
+                            slope = dim + H * dn / n
+                            if slope > 0.1 * dim:
+                                dln = (math.log(n_ngb) - math.log(N)) / slope
+                                dln = min(max(dln, -0.5), 0.5)
+                            else:
+                                dln = 0.25 if N < n_ngb else -0.25
+                            Hn = H * math.exp(dln)
+                            if Hn <= lo_b[k] or Hn >= hi_b[k]:
+                                if hi_b[k] < np.inf and lo_b[k] > 0.0:
+                                    Hn = math.sqrt(lo_b[k] * hi_b[k])
+                                elif hi_b[k] < np.inf:
+                                    Hn = 0.5 * (lo_b[k] + hi_b[k])
+                            H = min(max(Hn, h_min), h_max)
+                        h[i] = H
+                        if done:
+                            todo[k] = False
+                            if not fresh:
+                                _final_sums(i, lx, nl, h, vel, acc, kernel, dim, sigma, with_acc,
+                                            out, with_grad, M)
+                    if need == 0.0:
+                        break
+                    radius = 1.1 * need
+                    own_walk = True
 
 
 @njit(cache=True, inline="always")
