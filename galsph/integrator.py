@@ -139,7 +139,8 @@ def kick(idx, time_bin, ti_begin, t_a, T, ticks, comoving, K, dK, x0, dx, vel, v
              A/2);
     closing  v_full += Σ_k acc_k K_k(t_mid, t_1),  v = v_full + acc_pm f_pm,  A = A_full =
              max(A_full + dA/dt K_A, A_full/2, A_min)  (A_min aligned with idx, or empty).
-    An empty acc_grav, acc_pm or acc_ext is zero."""
+    An empty acc_grav, acc_pm or acc_ext is zero.  The rows of idx are distinct (kicked in
+    parallel)."""
     floor = A_min.shape[0] > 0
     g, pm, ext = acc_grav.shape[0] > 0, acc_pm.shape[0] > 0, acc_ext.shape[0] > 0
     for t in prange(idx.shape[0]):

@@ -9,7 +9,9 @@ Neighbour search works per group (a node of up to ~48 particles): one walk colle
 ranges of all leaves whose bounding box lies within a search radius of the group's box and copies
 their particles into a contiguous buffer with the box of each leaf (small neighbouring leaves
 share one); each particle of the group then skips the boxes out of its own reach and scans the
-others.  `period[k] > 0` makes axis k periodic with that length (minimum image); 0 means open.
+others.  The groups inside a super-group (a larger node, `super_groups`) can share one walk
+(`ranges_within`) or one buffer (`group_boxes`).  `period[k] > 0` makes axis k periodic with
+that length (minimum image); 0 means open.
 """
 from __future__ import annotations
 
@@ -568,11 +570,12 @@ def chunk_bounds(c, n_chunks, n):
 
 
 @njit(cache=True, inline="always")
-def n_chunks(n_groups):
-    """Chunks of walk groups for a parallel neighbour pass, each with one set of scratch buffers
-    (allocating them per group costs 4-8 % of the density pass): ~32 groups each, and at least 64 chunks
-    (one group each when fewer) so that the threads share them evenly."""
-    return min(n_groups, max(64, n_groups // 32))
+def n_chunks(n):
+    """Chunks of n items (walk groups or super-groups) for a parallel neighbour pass, each with
+    one set of scratch buffers (allocating them per group cost 4-8 % of the density pass): ~32
+    items each, and at least 64 chunks (one item each when fewer) so that the threads share
+    them evenly."""
+    return min(n, max(64, n // 32))
 
 
 @njit(cache=True)
