@@ -40,6 +40,7 @@ from numba import njit, prange
 from . import tree as treemod
 from .kernels import FASTMATH
 from .pm import default_split, pm_accelerations, short_range_factors, short_range_mean
+from .threads import n_workers, take, work_counter
 from .tree import nearest_image
 
 OPENINGS = ("bh", "relative")
@@ -494,9 +495,9 @@ def _group_limits(s, e, soft, a_old, active):
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
-def tree_walk(start, count, first, nchild, W, supers, group_lo, group_hi, groups, M, com, Q,
-              pos, mass, soft, a_old, active, relative, theta, alpha, G, period, r_s, r_cut,
-              acc, pot, n_inter):
+def tree_walk(start, count, first, nchild, W, supers, group_lo, group_hi, groups, n_threads,
+              M, com, Q, pos, mass, soft, a_old, active, relative, theta, alpha, G, period, r_s,
+              r_cut, acc, pot, n_inter):
     """Accelerations and potentials of the active particles of `groups` (one walk per group, see
     the module docstring), walked per super-group: supers[si] holds groups[group_lo[si]:
     group_hi[si]], and the nodes accepted for its box are shared by them.  With r_s > 0
@@ -514,65 +515,71 @@ def tree_walk(start, count, first, nchild, W, supers, group_lo, group_hi, groups
     short_max2 = (SHORT_NODE * r_s) ** 2 if short else np.inf
     table = _short_table(r_cut / r_s if short else 1.0)
     scale = SHORT_TABLE / r_cut if short else 0.0
-    for si in prange(supers.shape[0]):
-        sg = supers[si]
-        hs_, amin_s, amax_s = _group_limits(start[sg], start[sg] + count[sg], soft, a_old, active)
-        shared, n_shared, front, n_front = _walk_super(first, nchild, W, sg, hs_, amin_s, amax_s,
-                                                       relative, th2, alpha, G, period,
-                                                       short_max2, r_cut2)
-        sx = W[sg, 0]
-        sy = W[sg, 1]
-        sz = W[sg, 2]
-        bs, bs32 = _node_rows(shared[:n_shared], M, com, Q, short, sx, sy, sz)
-        for gi in range(group_lo[si], group_hi[si]):
-            g = groups[gi]
-            s = start[g]
-            e = s + count[g]
-            hg, amin, _ = _group_limits(s, e, soft, a_old, active)
-            nodes, n_nodes, far, n_far, near, n_near = _walk_group(
-                first, nchild, W, g, hg, amin, relative, th2, alpha, G, period, short, short_max2,
-                r_cut2, front[:n_front])
-            cx = W[g, 0]
-            cy = W[g, 1]
-            cz = W[g, 2]
-            bn, bn32 = _node_rows(nodes[:n_nodes], M, com, Q, short, cx, cy, cz)
-            nf = _n_particles(far[:n_far], count)
-            bf = np.empty((4, nf), np.float32)
-            jf = np.empty(nf, np.int64)
-            _fill_particles(bf, jf, far[:n_far], start, count, pos, mass, soft, cx, cy, cz)
-            nq = _n_particles(near[:n_near], count)
-            bq = np.empty((5, nq))
-            jq = np.empty(nq, np.int64)
-            _fill_particles(bq, jq, near[:n_near], start, count, pos, mass, soft, 0.0, 0.0, 0.0)
-            for i in range(s, e):
-                if not active[i]:
-                    continue
-                xi = pos[i, 0]
-                yi = pos[i, 1]
-                zi = pos[i, 2]
-                if short:
-                    ax, ay, az, ph = _nodes_short(bs, xi, yi, zi, period, scale, table)
-                    bx, by, bz, bp = _nodes_short(bn, xi, yi, zi, period, scale, table)
-                    fx, fy, fz, fp = _particles_short(bq, jq, i, xi, yi, zi, soft[i], period,
-                                                      r_cut2, scale, table)
-                else:
-                    ax, ay, az, ph = _nodes_sum(bs32, np.float32(xi - sx), np.float32(yi - sy),
-                                                np.float32(zi - sz))
-                    xr = np.float32(xi - cx)
-                    yr = np.float32(yi - cy)
-                    zr = np.float32(zi - cz)
-                    bx, by, bz, bp = _nodes_sum(bn32, xr, yr, zr)
-                    cx_, cy_, cz_, cp_ = _far_sum(bf, xr, yr, zr)
-                    fx, fy, fz, fp = _near_sum(bq, jq, i, xi, yi, zi, soft[i])
-                    fx += cx_
-                    fy += cy_
-                    fz += cz_
-                    fp += cp_
-                acc[i, 0] = G * (ax + bx + fx)
-                acc[i, 1] = G * (ay + by + fy)
-                acc[i, 2] = G * (az + bz + fz)
-                pot[i] = G * (ph + bp + fp)
-                n_inter[i] = n_shared + n_nodes + nf + nq
+    counter = work_counter()
+    for worker in prange(n_threads):    # each thread takes the next super-group (threads.py)
+        while True:
+            si = take(counter)
+            if si >= supers.shape[0]:
+                break
+            sg = supers[si]
+            hs_, amin_s, amax_s = _group_limits(start[sg], start[sg] + count[sg], soft, a_old,
+                                                active)
+            shared, n_shared, front, n_front = _walk_super(first, nchild, W, sg, hs_, amin_s,
+                                                           amax_s, relative, th2, alpha, G,
+                                                           period, short_max2, r_cut2)
+            sx = W[sg, 0]
+            sy = W[sg, 1]
+            sz = W[sg, 2]
+            bs, bs32 = _node_rows(shared[:n_shared], M, com, Q, short, sx, sy, sz)
+            for gi in range(group_lo[si], group_hi[si]):
+                g = groups[gi]
+                s = start[g]
+                e = s + count[g]
+                hg, amin, _ = _group_limits(s, e, soft, a_old, active)
+                nodes, n_nodes, far, n_far, near, n_near = _walk_group(
+                    first, nchild, W, g, hg, amin, relative, th2, alpha, G, period, short,
+                    short_max2, r_cut2, front[:n_front])
+                cx = W[g, 0]
+                cy = W[g, 1]
+                cz = W[g, 2]
+                bn, bn32 = _node_rows(nodes[:n_nodes], M, com, Q, short, cx, cy, cz)
+                nf = _n_particles(far[:n_far], count)
+                bf = np.empty((4, nf), np.float32)
+                jf = np.empty(nf, np.int64)
+                _fill_particles(bf, jf, far[:n_far], start, count, pos, mass, soft, cx, cy, cz)
+                nq = _n_particles(near[:n_near], count)
+                bq = np.empty((5, nq))
+                jq = np.empty(nq, np.int64)
+                _fill_particles(bq, jq, near[:n_near], start, count, pos, mass, soft, 0.0, 0.0, 0.0)
+                for i in range(s, e):
+                    if not active[i]:
+                        continue
+                    xi = pos[i, 0]
+                    yi = pos[i, 1]
+                    zi = pos[i, 2]
+                    if short:
+                        ax, ay, az, ph = _nodes_short(bs, xi, yi, zi, period, scale, table)
+                        bx, by, bz, bp = _nodes_short(bn, xi, yi, zi, period, scale, table)
+                        fx, fy, fz, fp = _particles_short(bq, jq, i, xi, yi, zi, soft[i], period,
+                                                          r_cut2, scale, table)
+                    else:
+                        ax, ay, az, ph = _nodes_sum(bs32, np.float32(xi - sx), np.float32(yi - sy),
+                                                    np.float32(zi - sz))
+                        xr = np.float32(xi - cx)
+                        yr = np.float32(yi - cy)
+                        zr = np.float32(zi - cz)
+                        bx, by, bz, bp = _nodes_sum(bn32, xr, yr, zr)
+                        cx_, cy_, cz_, cp_ = _far_sum(bf, xr, yr, zr)
+                        fx, fy, fz, fp = _near_sum(bq, jq, i, xi, yi, zi, soft[i])
+                        fx += cx_
+                        fy += cy_
+                        fz += cz_
+                        fp += cp_
+                    acc[i, 0] = G * (ax + bx + fx)
+                    acc[i, 1] = G * (ay + by + fy)
+                    acc[i, 2] = G * (az + bz + fz)
+                    pot[i] = G * (ph + bp + fp)
+                    n_inter[i] = n_shared + n_nodes + nf + nq
 
 
 @njit(cache=True)
@@ -646,8 +653,8 @@ def tree_accelerations(tree, pos, mass, soft, *, opening="bh", theta=0.7, err_to
     W = walk_nodes(tree.lo, tree.hi, com, size, hs, M)
     supers, group_lo, group_hi, groups = treemod.super_groups(tree, active, SUPER_SIZE)
     tree_walk(tree.start, tree.count, tree.first_child, tree.n_child, W, supers, group_lo,
-              group_hi, groups, M, com, Q, pos, mass, soft, a_mag, active, relative, theta,
-              err_tol_force, G, period, r_s, r_cut, acc, pot, n_inter)
+              group_hi, groups, n_workers(supers.shape[0]), M, com, Q, pos, mass, soft, a_mag,
+              active, relative, theta, err_tol_force, G, period, r_s, r_cut, acc, pot, n_inter)
     return acc, pot, n_inter
 
 

@@ -563,21 +563,6 @@ def group_boxes(lr, lb, nb, lo, hi, R, exact, glr, glb):
     return n
 
 
-@njit(cache=True, inline="always")
-def chunk_bounds(c, n_chunks, n):
-    """Items [lo, hi) of chunk c of n_chunks."""
-    return c * n // n_chunks, (c + 1) * n // n_chunks
-
-
-@njit(cache=True, inline="always")
-def n_chunks(n):
-    """Chunks of n items (walk groups or super-groups) for a parallel neighbour pass, each with
-    one set of scratch buffers (allocating them per group cost 4-8 % of the density pass): ~32
-    items each, and at least 64 chunks (one item each when fewer) so that the threads share
-    them evenly."""
-    return min(n, max(64, n // 32))
-
-
 @njit(cache=True)
 def candidate_buffers():
     """Empty buffers for `collect_candidates` (they grow as needed)."""

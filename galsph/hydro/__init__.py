@@ -35,6 +35,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import kernels
+from ..threads import n_workers
 from ..tree import super_groups, walk_args
 from . import psph, sph
 from .density import HIT_H_MAX, solve_h_and_sums
@@ -207,8 +208,8 @@ class Hydro:
         s = self.state(parts)
         x = self.scheme.weights(parts.mass, parts.A, p.gamma)
         supers, group_lo, group_hi, groups = super_groups(tree, sel, SUPER_SIZE)
-        solve_h_and_sums(*walk_args(tree)[:7], groups, supers, group_lo, group_hi, parts.pos,
-                         vel, acc, parts.mass, x,
+        solve_h_and_sums(*walk_args(tree)[:7], groups, supers, group_lo, group_hi,
+                         n_workers(supers.shape[0]), parts.pos, vel, acc, parts.mass, x,
                          parts.h, sel, self.period, p.dim, self.kid, self.sigma, self.kappa,
                          p.n_ngb, tol, p.h_min, self.h_max, p.h_max_iterations,
                          (parts.rho, s.y, s.F, parts.div_v, parts.curl_v, s.shear2, s.ddiv_dt),
@@ -251,7 +252,8 @@ class Hydro:
         else:
             u = parts.P_bar                     # not read
         supers, group_lo, group_hi, groups = super_groups(tree, active, SUPER_SIZE)
-        force_pass(*walk_args(tree)[:7], groups, supers, group_lo, group_hi, parts.pos,
+        force_pass(*walk_args(tree)[:7], groups, supers, group_lo, group_hi,
+                   n_workers(supers.shape[0]), parts.pos,
                    parts.vel, parts.mass, parts.h, x, Q, s.F, parts.rho, parts.c, s.alpha_eff, div,
                    parts.time_bin, Z, active, self.period, p.dim, self.kid, self.sigma,
                    u, parts.P_bar, p.conductivity, hubble_a2, fac_mu,

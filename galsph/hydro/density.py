@@ -25,8 +25,9 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import FASTMATH, w_and_dw
-from ..tree import (NOT_SYMMETRIC, candidate_buffers, chunk_bounds, collect_candidates,
-                    copy_candidates, gather_ranges, n_chunks, ranges_within, separation)
+from ..threads import take, work_counter
+from ..tree import (NOT_SYMMETRIC, candidate_buffers, collect_candidates, copy_candidates,
+                    gather_ranges, ranges_within, separation)
 from .viscosity import gradient_estimates
 
 NOT_CONVERGED = 1
@@ -210,7 +211,7 @@ def _final_sums(i, lx, m, h, vel, acc, kernel, dim, sigma, with_acc, out, with_g
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
 def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups, supers, group_lo,
-                     group_hi, pos, vel, acc, mass, x, h, active, period,
+                     group_hi, n_threads, pos, vel, acc, mass, x, h, active, period,
                      dim, kernel, sigma, kappa, n_ngb, tol, h_min, h_max, max_iter,
                      out, with_grad, status, with_acc, gas):
     """Iterate H_i to kappa_d H^d n_i = N_ngb for active particles, then accumulate the sums
@@ -218,8 +219,8 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups, sup
     S:S, d(div v)/dt), the last four only if with_grad.  The groups of a super-group (supers[si]
     holds groups[group_lo[si]:group_hi[si]], tree.super_groups) take their leaves from one walk
     of the tree for all of them (ranges_within); a group whose H outgrow it walks on its own."""
-    nch = n_chunks(supers.shape[0])
-    for ch in prange(nch):              # scratch buffers per chunk of super-groups, not per group
+    counter = work_counter()
+    for worker in prange(n_threads):    # each thread takes the next super-group (threads.py)
         cj, cx, lr, lb, runs = candidate_buffers()
         sranges = np.empty((64, 3), np.int64)
         sshifts = np.empty((64, 4))
@@ -233,8 +234,10 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups, sup
         lo_b = np.empty(64)
         hi_b = np.empty(64)
         iters = np.empty(64, np.int64)
-        s0, s1 = chunk_bounds(ch, nch, supers.shape[0])
-        for si in range(s0, s1):
+        while True:
+            si = take(counter)
+            if si >= supers.shape[0]:
+                break
             sup = supers[si]
             sradius = 0.0
             any_active = False

@@ -29,6 +29,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..kernels import FASTMATH, w_and_dw
+from ..threads import take, work_counter
 from ..tree import (SYMMETRIC, candidate_buffers, collect_candidates, group_boxes,
                     runs_in_reach, separation)
 
@@ -78,8 +79,8 @@ def _candidate_table(cj, nc, hc, x, F, Q, c, alpha, rho, mass, vel, div_v, Z, P,
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=FASTMATH)
 def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups, supers, group_lo,
-               group_hi, pos, vel, mass, h, x, Q, F, rho, c, alpha, div_v, time_bin, Z, active,
-               period, dim, kernel, sigma, u, P, alpha_c, hubble_a2, fac_mu,
+               group_hi, n_threads, pos, vel, mass, h, x, Q, F, rho, c, alpha, div_v, time_bin,
+               Z, active, period, dim, kernel, sigma, u, P, alpha_c, hubble_a2, fac_mu,
                acc, du_visc, v_sig, R, max_ngb_bin, min_inactive_bin, S, gas, track_bins):
     """Hydro accelerations, viscous (+ conductive) heating, v_sig, R, S and neighbour bins
     (active particles; the bins only if track_bins, else the caller fills them).  Comoving:
@@ -90,47 +91,52 @@ def force_pass(tstart, tcount, first, nchild, tlo, thi, thmax, groups, supers, g
     candidate boxes in its reach, each particle scans those in its own, and the pairs in reach
     are copied into dense rows and summed in a branch-free loop (a pair at r = 0, i itself or a
     coincident particle, exerts no force and adds only its kernel's central value to R and S)."""
-    for si in prange(supers.shape[0]):
-        sup = supers[si]
-        radius = 0.0
-        any_active = False
-        for i in range(tstart[sup], tstart[sup] + tcount[sup]):
-            if active[i]:
-                any_active = True
-                radius = max(radius, h[i])
-        if not any_active:
-            continue
-        cj, cx, lr, lb, runs = candidate_buffers()
-        cj, cx, nc, exact, lr, lb, runs, nb = collect_candidates(
-            tstart, tcount, first, nchild, tlo, thi, thmax, sup, radius, SYMMETRIC, period,
-            pos, h, cj, cx, gas, lr, lb, runs)
-        cb = _candidate_table(cj, nc, cx[3], x, F, Q, c, alpha, rho, mass, vel, div_v, Z, P, u,
-                              dim, sigma)
-        lk = np.empty(nc, np.int64)    # candidate slot of the pairs in reach
-        r2b = np.empty(nc)
-        # the pairs' rows, 16 k + 8 long: rows a multiple of 4 kB apart would share a cache set
-        pr = np.empty((N_PAIR, 16 * (nc // 16) + 24))
-        vs = np.empty(nc)
-        dWbar = np.empty(nc)
-        glr = np.empty((nb, 2), np.int64)
-        glb = np.empty((nb, 7))
-        for gi in range(group_lo[si], group_hi[si]):
-            group = groups[gi]
-            s = tstart[group]
-            e = s + tcount[group]
+    counter = work_counter()
+    for worker in prange(n_threads):    # each thread takes the next super-group (threads.py)
+        while True:
+            si = take(counter)
+            if si >= supers.shape[0]:
+                break
+            sup = supers[si]
             radius = 0.0
             any_active = False
-            for i in range(s, e):
+            for i in range(tstart[sup], tstart[sup] + tcount[sup]):
                 if active[i]:
                     any_active = True
                     radius = max(radius, h[i])
             if not any_active:
                 continue
-            gnb = group_boxes(lr, lb, nb, tlo[group], thi[group], radius, exact, glr, glb)
-            _group_pass(s, e, glr, glb, gnb, cj, cx, cb, exact, period, runs, lk, r2b, pr, vs,
-                        dWbar, pos, vel, mass, h, x, Q, F, rho, c, alpha, time_bin, active,
-                        dim, kernel, sigma, u, P, alpha_c, hubble_a2, fac_mu,
-                        acc, du_visc, v_sig, R, max_ngb_bin, min_inactive_bin, S, track_bins)
+            cj, cx, lr, lb, runs = candidate_buffers()
+            cj, cx, nc, exact, lr, lb, runs, nb = collect_candidates(
+                tstart, tcount, first, nchild, tlo, thi, thmax, sup, radius, SYMMETRIC, period,
+                pos, h, cj, cx, gas, lr, lb, runs)
+            cb = _candidate_table(cj, nc, cx[3], x, F, Q, c, alpha, rho, mass, vel, div_v, Z, P, u,
+                                  dim, sigma)
+            lk = np.empty(nc, np.int64)    # candidate slot of the pairs in reach
+            r2b = np.empty(nc)
+            # the pairs' rows, 16 k + 8 long: rows a multiple of 4 kB apart would share a cache set
+            pr = np.empty((N_PAIR, 16 * (nc // 16) + 24))
+            vs = np.empty(nc)
+            dWbar = np.empty(nc)
+            glr = np.empty((nb, 2), np.int64)
+            glb = np.empty((nb, 7))
+            for gi in range(group_lo[si], group_hi[si]):
+                group = groups[gi]
+                s = tstart[group]
+                e = s + tcount[group]
+                radius = 0.0
+                any_active = False
+                for i in range(s, e):
+                    if active[i]:
+                        any_active = True
+                        radius = max(radius, h[i])
+                if not any_active:
+                    continue
+                gnb = group_boxes(lr, lb, nb, tlo[group], thi[group], radius, exact, glr, glb)
+                _group_pass(s, e, glr, glb, gnb, cj, cx, cb, exact, period, runs, lk, r2b, pr, vs,
+                            dWbar, pos, vel, mass, h, x, Q, F, rho, c, alpha, time_bin, active,
+                            dim, kernel, sigma, u, P, alpha_c, hubble_a2, fac_mu,
+                            acc, du_visc, v_sig, R, max_ngb_bin, min_inactive_bin, S, track_bins)
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH)
