@@ -169,10 +169,16 @@ MUTANTS = {
     "force pass: a super-group's search radius from its first half": Mutant(
         "galsph/hydro/force.py", "for i in range(tstart[sup], tstart[sup] + tcount[sup]):",
         "for i in range(tstart[sup], tstart[sup] + tcount[sup] // 2):", (H,)),
+    "threads: take returns the counter after its increment (item 0 never taken)": Mutant(
+        "galsph/threads.py", "return _fetch_add(counter, 1)", "return _fetch_add(counter, 1) + 1",
+        ("tests/test_threads.py", H)),
+    "density pass: the last super-group left to no thread": Mutant(
+        "galsph/hydro/density.py", "            if si >= supers.shape[0]:",
+        "            if si >= supers.shape[0] - 1:", (H,)),
     "density pass: a super-group's walk without the groups' 5 % margin": Mutant(
         "galsph/hydro/density.py", "sup, 1.05 * sradius, NOT_SYMMETRIC, period,",
         "sup, sradius, NOT_SYMMETRIC, period,", (H,)),
-    "h bisection brackets carried over from the previous group of a chunk": Mutant(
+    "h bisection brackets carried over from the previous group of a thread": Mutant(
         "galsph/hydro/density.py", "                hi_b[i - s] = np.inf\n", "", (H,)),
     "periodic box gap without the minimum image": Mutant(
         "galsph/tree.py", "if L > 0.0 and dc > 0.5 * L:", "if L > 0.0 and dc > L:",
