@@ -2,6 +2,7 @@
 
     python bench/swift_sod.py --swift PATH/TO/swift [--threads 1 2] [--repeat 3]
                               [--resolution 64] [--t-end 0.2] [--workdir DIR]
+                              [--set hydro.viscosity=monaghan-balsara ...]
 
 PATH/TO/swift: a SWIFT binary configured `--with-hydro=pressure-entropy --with-kernel=cubic-spline`
 and built in a folder of its own, outside this project (nothing of SWIFT is part of galsph).
@@ -15,7 +16,10 @@ step but the first (SWIFT: the Updates and Wall-clock columns of its timesteps.t
 the active and wall columns of timesteps.csv; the first step of each holds one-off work), the
 whole process's wall time, its peak memory (the code's own ru_maxrss) and L1(rho) = mean |rho -
 rho_exact| over 0.5 < x < 1.5 at --t-end.  galsph runs with a warm numba cache (one extra run
-fills it first).
+fills it first).  SWIFT's pressure-entropy scheme has a fixed alpha = 0.8 times the Balsara
+switch; galsph's runs/sod_bcc the Cullen & Dehnen switch (its default, more work per pair: the
+velocity-gradient matrices and their time derivative): `--set hydro.viscosity=monaghan-balsara`
+runs galsph with SWIFT's viscosity (each --set is passed to `galsph run`).
 """
 import argparse
 import csv
@@ -181,7 +185,7 @@ def run_swift(binary, work, threads, t_end, s):
                 wall=wall, mb=mb, l1=l1)
 
 
-def run_galsph(work, threads, t_end, resolution, s):
+def run_galsph(work, threads, t_end, resolution, s, sets=()):
     from galsph.io.snapshot import read_snapshot
     rundir = Path(tempfile.mkdtemp(prefix=f"galsph{threads}_", dir=work))
     shutil.copy(RUNDIR / "config.toml", rundir / "config.toml")
@@ -190,6 +194,8 @@ def run_galsph(work, threads, t_end, resolution, s):
     cmd = [sys.executable, "-m", "galsph", "run", str(rundir), "--quiet",
            "--set", f"ics.resolution={resolution}", "--set", f"simulation.t_end={t_end}",
            "--set", "restart.every_minutes=0"]
+    for kv in sets:
+        cmd += ["--set", kv]
     wall, mb = run_child(cmd, rundir, env)
     with open(out / "timesteps.csv") as f:
         rows = list(csv.DictReader(f))[1:]
@@ -212,6 +218,8 @@ def main():
     ap.add_argument("--t-end", type=float, default=0.2)
     ap.add_argument("--workdir", type=Path, default=None,
                     help="where the runs go (default: a temporary folder, removed)")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="passed to galsph run, e.g. hydro.viscosity=monaghan-balsara")
     a = ap.parse_args()
     if not os.access(a.swift, os.X_OK):
         sys.exit(f"bench/swift_sod.py: --swift {a.swift}: not an executable file")
@@ -221,12 +229,14 @@ def main():
     cpu = cpu_name()
     print(f"SodShock_BCC_3D, N = {s.parts.n}, t = 0 -> {a.t_end:g}, on {cpu} "
           f"({os.cpu_count()} cores)", flush=True)
-    run_galsph(work, max(a.threads), 0.1 * a.t_end, a.resolution, s)         # fills the numba cache
+    if a.set:
+        print(f"galsph with --set {' --set '.join(a.set)}", flush=True)
+    run_galsph(work, max(a.threads), 0.1 * a.t_end, a.resolution, s, a.set)  # fills the cache
     results = []
     for threads in a.threads:
         for r in range(a.repeat):
             for f in (lambda: run_swift(a.swift, work, threads, a.t_end, s),
-                      lambda: run_galsph(work, threads, a.t_end, a.resolution, s)):
+                      lambda: run_galsph(work, threads, a.t_end, a.resolution, s, a.set)):
                 res = f()
                 results.append(res)
                 print(f"  {res['code']:6s} {threads} thread(s): {res['rate']:.3g} updates/s "
