@@ -30,8 +30,8 @@ from numba.extending import intrinsic
 @intrinsic
 def _fetch_add(typingctx, counter, value):
     """old = counter[0]; counter[0] += value, as one atomic operation (LLVM atomicrmw add)."""
-    if not (isinstance(counter, types.Array) and counter.dtype == types.int64
-            and isinstance(value, types.Integer)):
+    if not (isinstance(counter, types.Array) and counter.ndim == 1
+            and counter.dtype == types.int64 and isinstance(value, types.Integer)):
         return None
 
     def codegen(context, builder, sig, args):
