@@ -669,6 +669,7 @@ class Run:
                          f"{s.hydro_params.scheme}, kernel {s.hydro_params.kernel}, N_ngb "
                          f"{s.hydro_params.n_ngb:g}, dimensions {s.hydro_params.dim}")
                 self.integ.start(**s.thermal)
+                s.thermal = None           # (the ICs' u or A: the store holds A now)
                 w = wallclock.time()
                 written.append(self.snapshot())
                 self.max_write_wall = wallclock.time() - w

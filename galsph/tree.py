@@ -547,7 +547,7 @@ def group_boxes(lr, lb, nb, lo, hi, R, exact, glr, glb):
     super-group's) can reach: within R of its box or within their own largest H (lb[b, 6] =
     H^2), into glr, glb (every box if not exact); returns their number.  The buffer's positions
     are shifted to the images nearest the super-group, so its gaps need no periodic wrap."""
-    n = 0
+    n = np.int64(0)     # (a literal 0 would have the caller's callee compiled once more for it)
     for b in range(nb):
         gx = max(lb[b, 0] - hi[0], 0.0, lo[0] - lb[b, 3])
         gy = max(lb[b, 1] - hi[1], 0.0, lo[1] - lb[b, 4])

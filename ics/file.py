@@ -18,7 +18,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from galsph.config import REQUIRED, Key, toml_repr
 from galsph.io.snapshot import read_snapshot
@@ -51,6 +50,7 @@ def _estimate_h(pos, dim, n_ngb, period):
         x = np.mod(x, period[:dim])
         box = period[:dim]
     k = int(min(max(round(n_ngb), 2), len(x)))
+    from scipy.spatial import cKDTree       # here: every run imports this registry entry
     d, _ = cKDTree(x, boxsize=box).query(x, k=k)
     return 1.0001 * d[:, -1]
 

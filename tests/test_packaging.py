@@ -18,3 +18,14 @@ def test_every_package_is_listed():
         top = dirs.get(rel.parts[0], rel.parts[0])
         found.add(".".join([top, *rel.parts[1:]]))
     assert found == listed, (found - listed, listed - found)
+
+
+def test_the_run_layer_imports_no_scipy_module_that_a_run_does_not_use():
+    """The ICs registry and the exact solutions are imported by every run; scipy.integrate and
+    scipy.spatial (44 MB resident, 0.3 s) only where a generator or a solution calls them."""
+    import subprocess
+    import sys
+    code = ("import sys; import galsph.run, galsph.ics, galsph.exact, galsph.physics; "
+            "print(sorted(m for m in sys.modules if m in ('scipy.integrate', 'scipy.spatial')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

@@ -23,7 +23,6 @@ the planar case (Sedov's alpha_1, Kamm & Timmes' planar E) correspond to E_here 
 from functools import lru_cache
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 _LAM_MIN = 1e-8  # inner end of the integration
 
@@ -73,6 +72,7 @@ def _similarity(gamma, dim):
 
     blow_up.terminal = True
     blow_up.direction = 1.0
+    from scipy.integrate import solve_ivp   # here: every run imports galsph.exact, few need scipy
     sol = solve_ivp(_rhs, (0.0, np.log(_LAM_MIN)), y0, args=(gamma, dim), method="DOP853",
                     rtol=1e-12, atol=1e-14, dense_output=True, events=blow_up)
     if sol.status < 0 and sol.t[-1] > np.log(0.1):
