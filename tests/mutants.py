@@ -56,8 +56,8 @@ MUTANTS = {
         "galsph/hydro/force.py", "((pr[_X, t] - Fi) * Qi * dWi + (xi - pr[_F, t]) * pr[_Q, t] * dWj)",
         "((pr[_X, t] + Fi) * Qi * dWi + (xi + pr[_F, t]) * pr[_Q, t] * dWj)", (L, H)),
     "P_bar = y^(1/gamma)": Mutant(
-        "galsph/hydro/psph.py", "rho_bar[i] = y[i] / At\n        P[i] = y[i] ** gamma",
-        "rho_bar[i] = y[i] / At\n        P[i] = y[i] ** (1.0 / gamma)", (L, H)),
+        "galsph/hydro/psph.py", "rho_bar[i] = mass[i] * y[i] / x[i]\n        P[i] = y[i] ** gamma",
+        "rho_bar[i] = mass[i] * y[i] / x[i]\n        P[i] = y[i] ** (1.0 / gamma)", (L, H)),
     "P-SPH weight x = m A^(1 - 1/gamma)": Mutant(
         "galsph/hydro/psph.py", "x[j] = mass[j] * A[j] ** (1.0 / gamma)",
         "x[j] = mass[j] * A[j] ** (1.0 - 1.0 / gamma)", (L, H)),
@@ -75,8 +75,10 @@ MUTANTS = {
         "galsph/hydro/force.py", "(xi - pr[_F, t]) * pr[_Q, t] * dWj",
         "(xi - pr[_F, t]) * Qi * dWj", (L, H)),
     "P-SPH entropy rate without S_k": Mutant(
-        "galsph/hydro/psph.py", "dAt = du[i] / (y[i] ** (gamma - 1.0) / (gamma - 1.0) + S[i])",
-        "dAt = du[i] / (y[i] ** (gamma - 1.0) / (gamma - 1.0))", (L, H)),
+        "galsph/hydro/psph.py", "dAt = du[i] / (P[i] / y[i] / (gamma - 1.0) + S[i])",
+        "dAt = du[i] / (P[i] / y[i] / (gamma - 1.0))", (L, H)),
+    "P-SPH coupling weights Z = 0 (no S_k in the entropy rate)": Mutant(
+        "galsph/hydro/psph.py", "    return Q\n", "    return np.zeros_like(Q)\n", (L, H)),
     "P-SPH u -> A with rho_bar^gamma": Mutant(
         "galsph/hydro/psph.py", "return (gamma - 1.0) * u / rho_bar ** (gamma - 1.0)",
         "return (gamma - 1.0) * u / rho_bar ** gamma", (H,)),

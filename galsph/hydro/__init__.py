@@ -1,8 +1,9 @@
 """Hydro schemes behind one interface, chosen by `[hydro] scheme`.
 
 Each scheme module exports the names in `SCHEME_API`: NAME, weights(mass, A, gamma) -> x,
-finish_density(...) (P, rho_bar, c, F from the density sums), entropy_from_u(u, rho_bar, gamma),
-coupling_weights(x, y, gamma) -> Z, entropy_rate(du, A, rho_bar, y, S, gamma, out) (dA/dt),
+finish_density(...) (P, rho_bar, c from the density sums and their weights x),
+entropy_from_u(u, rho_bar, gamma), coupling_weights(Q, gamma) -> Z (Q = x P / y^2),
+entropy_rate(du, A, rho_bar, y, P, S, gamma, out) (dA/dt),
 predict(...) (drift rho, rho_bar, y, P, c of particles that get no density pass) and
 thermal_energy(mass, A, rho_bar, x_density, y, S, gas, gamma) -> E_th.
 `Hydro` runs the passes in order on a `Particles` store and a `tree.Tree`.
@@ -165,7 +166,7 @@ class Hydro:
                              parts.ids[bad])
         # index arrays when few particles are active, views when all are
         ia = slice(None) if np.all(active) else np.flatnonzero(active)
-        self._finish(parts, active)
+        self._finish(parts, active, x)
         if user_cap:
             s.F[capped] = 0.0
         if p.h_min > 0:                   # H held at h_min: no constraint, no grad-h term
@@ -196,7 +197,7 @@ class Hydro:
         ia = np.flatnonzero(sel)
         F = s.F[ia]
         x = self._sums(parts, tree, sel, np.inf, parts.vel, parts.acc, gradients=False)
-        self._finish(parts, sel)
+        self._finish(parts, sel, x)
         s.F[ia] = np.where(F == 0.0, 0.0, s.F[ia])     # capped H: still no grad-h term
         s.x_density[ia] = x[ia]           # their weights now (thermal_energy: y of these weights)
 
@@ -217,11 +218,11 @@ class Hydro:
                          parts.neighbour_mask())
         return x
 
-    def _finish(self, parts, sel):
-        """P_bar, rho_bar and c of the gas sel from its sums."""
+    def _finish(self, parts, sel, x):
+        """P_bar, rho_bar and c of the gas sel from its sums (at the weights x)."""
         p, s = self.p, self.state(parts)
-        self.scheme.finish_density(s.y, parts.rho, parts.A, p.gamma, sel, parts.P_bar,
-                                   parts.rho_bar, parts.c)
+        self.scheme.finish_density(s.y, parts.rho, x, parts.mass, parts.A, p.gamma, sel,
+                                   parts.P_bar, parts.rho_bar, parts.c)
 
     def physical_div_v(self, parts, frame):
         """div_r v = div_x u + d H (comoving; the module docstring)."""
@@ -242,11 +243,11 @@ class Hydro:
         seen = parts.neighbour_mask()
         bins = parts.time_bin[gas]
         track = bool(bins.size) and bool(bins.min() != bins.max())
-        Z = self.scheme.coupling_weights(x, s.y, p.gamma)
         with np.errstate(invalid="ignore", divide="ignore"):   # 0/0 for non-gas, never read
             Q = x * parts.P_bar               # x P / y^2 without temporaries
             Q /= s.y
             Q /= s.y
+        Z = self.scheme.coupling_weights(Q, p.gamma)
         if p.conductivity > 0:
             u = parts.A * parts.rho_bar ** (p.gamma - 1.0) / (p.gamma - 1.0)
         else:
@@ -270,8 +271,8 @@ class Hydro:
         s.min_inactive_bin[off] = 127
         del Z, Q
         if np.all(active):                   # in place: no per-particle temporaries
-            self.scheme.entropy_rate(s.du_visc, parts.A, parts.rho_bar, s.y, s.S, p.gamma,
-                                     parts.dAdt)
+            self.scheme.entropy_rate(s.du_visc, parts.A, parts.rho_bar, s.y, parts.P_bar, s.S,
+                                     p.gamma, parts.dAdt)
         else:
             a = np.flatnonzero(active)
             parts.dAdt[a] = self.entropy_rate(parts, a, s.du_visc[a])
@@ -289,8 +290,8 @@ class Hydro:
         into exactly that thermal energy (the scheme's entropy rate, psph.md §6.2)."""
         s = self.state(parts)
         out = np.empty(len(du))
-        self.scheme.entropy_rate(du, parts.A[rows], parts.rho_bar[rows], s.y[rows], s.S[rows],
-                                 self.p.gamma, out)
+        self.scheme.entropy_rate(du, parts.A[rows], parts.rho_bar[rows], s.y[rows],
+                                 parts.P_bar[rows], s.S[rows], self.p.gamma, out)
         return out
 
     def entropy_floor(self, parts, mask, u_min):

@@ -34,31 +34,29 @@ def weights(mass, A, gamma):
 
 
 @njit(cache=True, parallel=True)
-def finish_density(y, rho, A, gamma, active, P, rho_bar, c):
-    """P_bar = y^gamma, rho_bar = y / A^(1/gamma), c."""
+def finish_density(y, rho, x, mass, A, gamma, active, P, rho_bar, c):
+    """P_bar = y^gamma, rho_bar = y / A^(1/gamma) = m y / x (x = m A^(1/gamma), the weights of
+    the sums), c."""
     for i in prange(y.shape[0]):
         if not active[i]:
             continue
-        At = A[i] ** (1.0 / gamma)
-        rho_bar[i] = y[i] / At
+        rho_bar[i] = mass[i] * y[i] / x[i]
         P[i] = y[i] ** gamma
         c[i] = math.sqrt(gamma * P[i] / rho_bar[i])
 
 
-@njit(cache=True, parallel=True)
-def coupling_weights(x, y, gamma):
-    """Z_i = x_i y_i^(gamma-2), summed by the force pass into S_k = sum_i Z_i W_ik(H_i)."""
-    Z = np.empty_like(x)
-    for i in prange(x.shape[0]):
-        Z[i] = x[i] * y[i] ** (gamma - 2.0)
-    return Z
+def coupling_weights(Q, gamma):
+    """Z_i = x_i y_i^(gamma-2) = x_i P_bar_i / y_i^2 = Q_i (P_bar = y^gamma), summed by the force
+    pass into S_k = sum_i Z_i W_ik(H_i)."""
+    return Q
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def entropy_rate(du, A, rho_bar, y, S, gamma, out):
-    """dA/dt = gamma A^(1-1/gamma) du / (y^(gamma-1)/(gamma-1) + S) into out."""
+def entropy_rate(du, A, rho_bar, y, P, S, gamma, out):
+    """dA/dt = gamma A^(1-1/gamma) du / (y^(gamma-1)/(gamma-1) + S) into out (y^(gamma-1) =
+    P_bar / y)."""
     for i in prange(du.shape[0]):
-        dAt = du[i] / (y[i] ** (gamma - 1.0) / (gamma - 1.0) + S[i])
+        dAt = du[i] / (P[i] / y[i] / (gamma - 1.0) + S[i])
         out[i] = gamma * A[i] ** (1.0 - 1.0 / gamma) * dAt
 
 

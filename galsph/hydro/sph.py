@@ -22,7 +22,7 @@ def weights(mass, A, gamma):
 
 
 @njit(cache=True, parallel=True)
-def finish_density(y, rho, A, gamma, active, P, rho_bar, c):
+def finish_density(y, rho, x, mass, A, gamma, active, P, rho_bar, c):
     """P = A rho^gamma, rho_bar = rho (the thermodynamic density), c."""
     for i in prange(y.shape[0]):
         if not active[i]:
@@ -32,13 +32,13 @@ def finish_density(y, rho, A, gamma, active, P, rho_bar, c):
         c[i] = math.sqrt(gamma * P[i] / rho[i])
 
 
-def coupling_weights(x, y, gamma):
+def coupling_weights(Q, gamma):
     """Z = 0: rho does not depend on the entropies, so dE/dA_k = m_k rho_k^(gamma-1)/(gamma-1)."""
-    return np.zeros_like(x)
+    return np.zeros_like(Q)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def entropy_rate(du, A, rho_bar, y, S, gamma, out):
+def entropy_rate(du, A, rho_bar, y, P, S, gamma, out):
     """dA/dt = (gamma - 1) rho^(1-gamma) du/dt into out."""
     for i in prange(du.shape[0]):
         out[i] = (gamma - 1.0) * du[i] / rho_bar[i] ** (gamma - 1.0)
