@@ -360,11 +360,17 @@ class Integrator:
         then dt_max decides), converted to the timeline (Δ ln a = H Δt when comoving)."""
         p = self.parts
         idx = np.flatnonzero(sel) if sel.dtype == np.bool_ else sel
-        dt = np.full(len(idx), np.inf)
         g = p.ptype[idx] == 0
         a, gam = self.a, self.gamma
         # physical 2 C H / v_sig = 2 C (a H_c) / (a^(-3(gamma-1)/2) v_sig,c)
-        dt[g] = self.hydro.courant_dt(p, self.courant, idx[g]) * a ** (0.5 * (3.0 * gam - 1.0))
+        to_phys = a ** (0.5 * (3.0 * gam - 1.0))
+        if np.all(g):                           # gas only: no index copies
+            dt = self.hydro.courant_dt(p, self.courant, idx)
+            dt *= to_phys
+        else:
+            dt = np.full(len(idx), np.inf)
+            dt[g] = self.hydro.courant_dt(p, self.courant, idx[g]) * to_phys
+        del g
         if self.gravity is not None:
             # physical peculiar acceleration (galaxy_physics.md §A.5): g_c / a^2 + A_hyd /
             # a^(3 gamma - 2) + a_ext, physical softening a eps_c

@@ -79,10 +79,11 @@ class Timeline:
         dt = np.asarray(dt, dtype=np.float64)
         with np.errstate(divide="ignore", invalid="ignore"):
             r = self.T / dt
-        f, e = np.frexp(r)
-        b = e.astype(np.int64)
+        f, b = np.frexp(r)                              # (b: int32)
         b -= f == 0.5
+        del f
         b[~(r < np.inf) | (r < 0.0)] = MAX_BIN + 1     # dt = 0, NaN or negative
+        del r
         np.clip(b, b_min, MAX_BIN + 1, out=b)
         too_long = (b <= MAX_BIN) & (self.dt(b) > dt)        # r rounded down
         b[too_long] += 1
