@@ -324,7 +324,6 @@ class Integrator:
         treemod.refit_hmax(self.tree, p.h)
         if self.hydro.p.viscosity == "cullen-dehnen":
             p.alpha[:] = self.hydro.p.alpha_min
-            p.extra["alpha_eff"][:] = p.alpha
         p.v_sig[:] = 2.0 * p.c
         gas = self.gas
         everyone = np.ones(p.n, np.bool_)
@@ -435,7 +434,7 @@ class Integrator:
         """Raise bins until no particle is more than LIMITER_DELTA bins above a neighbour: one
         gather over all, then only the neighbours of the particles just raised."""
         p = self.parts
-        mb = np.zeros(p.n, np.int64)
+        mb = np.zeros(p.n, np.int8)
         todo = sel
         for _ in range(64):
             ts.neighbour_max_bin(*treemod.walk_args(self.tree, todo), p.pos, p.h, p.time_bin,
@@ -454,10 +453,10 @@ class Integrator:
         the neighbour bins of the force pass, growth rules; then the limiter among neighbours
         that are active together (whose new bins the force pass could not know)."""
         p = self.parts
-        old = p.time_bin[active].astype(np.int64)
+        old = p.time_bin[active]
         b = self._bins(self._wanted_dt(active), active)
         if self.limiter:
-            b = np.maximum(b, p.extra["max_ngb_bin"][active].astype(np.int64) - ts.LIMITER_DELTA)
+            np.maximum(b, p.extra["max_ngb_bin"][active] - ts.LIMITER_DELTA, out=b)
         b = ts.restrict_growth(b, old, self.ti)
         if not self.individual:
             b[:] = b.max()
@@ -485,7 +484,7 @@ class Integrator:
             low &= self.seen & is_active
             if not np.any(low):
                 return
-            mb = np.zeros(p.n, np.int64)
+            mb = np.zeros(p.n, np.int8)
             ts.neighbour_max_bin(*treemod.walk_args(self.tree, low), p.pos, p.h, p.time_bin,
                                  low, self.period, self.seen, mb)
             p.time_bin[low] = np.maximum(p.time_bin[low], mb[low] - ts.LIMITER_DELTA)
@@ -510,7 +509,7 @@ class Integrator:
         wake &= self.seen & ~active
         if not np.any(wake):
             return wake
-        mb = np.zeros(p.n, np.int64)
+        mb = np.zeros(p.n, np.int8)
         ts.neighbour_max_bin(*treemod.walk_args(self.tree, wake), p.pos, p.h, p.time_bin, wake,
                              self.period, self.seen, mb)
         self._sources_closed(np.flatnonzero(wake), False)
@@ -700,6 +699,7 @@ class Integrator:
         t_next = tl.time(ti_next)
         dt = t_next - self.t
         active = ti_end == ti_next
+        del ti_end                                  # (8 bytes a particle through the step)
         n_active = int(active.sum())
         self._drift(t_next, self.gas & ~active)
         self.t = t_next

@@ -33,7 +33,6 @@ FIELDS = {
     "c": ((), np.float64),          # sound speed
     "alpha": ((), np.float64),      # artificial-viscosity coefficient
     "div_v": ((), np.float64),
-    "curl_v": ((), np.float64),
     "dAdt": ((), np.float64),
     "v_sig": ((), np.float64),
     # accelerations of the last force pass, each kicked with its own factor (integrator.py)
@@ -83,7 +82,6 @@ class Particles:
     c: np.ndarray
     alpha: np.ndarray
     div_v: np.ndarray
-    curl_v: np.ndarray
     dAdt: np.ndarray
     v_sig: np.ndarray
     acc: np.ndarray

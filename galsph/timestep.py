@@ -28,6 +28,7 @@ MAX_DEPTH = 56                      # ticks per segment 2^56; bins 0 .. MAX_BIN
 MAX_BIN = MAX_DEPTH - 1
 TICKS = np.int64(1) << np.int64(MAX_DEPTH)
 LIMITER_DELTA = 2                   # largest allowed bin difference between neighbours
+BLOCK = 1 << 16                     # steps per block of Timeline.bins_for
 _DTI = np.left_shift(np.int64(1), MAX_DEPTH - np.arange(MAX_DEPTH + 1, dtype=np.int64))
 
 
@@ -75,19 +76,25 @@ class Timeline:
 
     def bins_for(self, dt, b_min=0):
         """Smallest bin b >= b_min with T / 2^b <= dt (MAX_BIN + 1 where even that is too long):
-        b = ceil(log2 r), r = T / dt = f 2^e (1/2 <= f < 1), is e, or e - 1 where f = 1/2."""
+        b = ceil(log2 r), r = T / dt = f 2^e (1/2 <= f < 1), is e, or e - 1 where f = 1/2.
+        Taken in blocks of BLOCK steps, so that its temporaries stay small."""
         dt = np.asarray(dt, dtype=np.float64)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = self.T / dt
-        f, b = np.frexp(r)                              # (b: int32)
-        b -= f == 0.5
-        del f
-        b[~(r < np.inf) | (r < 0.0)] = MAX_BIN + 1     # dt = 0, NaN or negative
-        del r
-        np.clip(b, b_min, MAX_BIN + 1, out=b)
-        too_long = (b <= MAX_BIN) & (self.dt(b) > dt)        # r rounded down
-        b[too_long] += 1
+        b = np.empty(dt.shape, np.int32)
+        flat_dt, flat_b = dt.reshape(-1), b.reshape(-1)
+        for s in range(0, flat_dt.size, BLOCK):
+            self._bins_of(flat_dt[s:s + BLOCK], b_min, flat_b[s:s + BLOCK])
         return b
+
+    def _bins_of(self, dt, b_min, b):
+        r = np.empty(dt.shape)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            np.divide(self.T, dt, out=r)
+        np.frexp(r, out=(r, b))                         # r: the mantissa f now
+        b -= r == 0.5
+        b[~(r < 1.0) | (r < 0.0)] = MAX_BIN + 1         # dt = 0, NaN or negative (f: inf, NaN, < 0)
+        np.clip(b, b_min, MAX_BIN + 1, out=b)
+        np.take(self._dt, b, out=r)                     # dt_b
+        b[(b <= MAX_BIN) & (r > dt)] += 1               # r rounded down
 
     def max_step_bin(self, dt_max: float) -> int:
         """b_min: the largest step T / 2^b not exceeding dt_max."""
@@ -104,9 +111,15 @@ def dti(bins):
 def restrict_growth(b_new, b_old, ti_now):
     """Allow a longer step only one bin at a time and only where ti_now is on its grid."""
     b_up = np.maximum(b_old - 1, 0)
-    aligned = (ti_now % dti(b_up)) == 0
-    allowed = np.where(aligned, b_up, b_old)
+    allowed = np.where(b_up >= aligned_bin(ti_now), b_up, b_old)
     return np.maximum(b_new, allowed)
+
+
+def aligned_bin(ti_now) -> int:
+    """The smallest bin whose steps can begin at ti_now (ti_now a multiple of dti_b):
+    MAX_DEPTH minus the trailing zero bits of ti_now, 0 at ti_now = 0."""
+    ti_now = int(ti_now)
+    return 0 if ti_now == 0 else max(MAX_DEPTH - ((ti_now & -ti_now).bit_length() - 1), 0)
 
 
 def align_to(bins, ti_now):

@@ -89,8 +89,8 @@ MUTANTS = {
         "galsph/hydro/__init__.py", "s.F[active & (parts.h <= p.h_min)] = 0.0", "pass",
         (L,)),
     "CD10 decay twice as slow": Mutant(
-        "galsph/hydro/viscosity.py", "math.exp(-2.0 * decay_length * vs * dt[i] / H)",
-        "math.exp(-1.0 * decay_length * vs * dt[i] / H)", (H,)),
+        "galsph/hydro/viscosity.py", "math.exp(-2.0 * decay_length * vs * dt_i / H)",
+        "math.exp(-1.0 * decay_length * vs * dt_i / H)", (H,)),
     "Balsara factor ignores the curl": Mutant(
         "galsph/hydro/viscosity.py", "ad / (ad + curl_v[i] + 1e-4 * c[i] / h[i])",
         "ad / (ad + 1e-4 * c[i] / h[i])", (H,)),
@@ -150,8 +150,8 @@ MUTANTS = {
     "comoving: gravity kick ∫dt": Mutant(
         "galsph/timestep.py", "return (0.0, 2.0, 1.0,", "return (0.0, 2.0, 0.0,", (C,)),
     "comoving: snapshot u without a^-3 on rho_bar": Mutant(
-        "galsph/io/snapshot.py", "(parts.rho_bar[idx] / ctx[\"a\"] ** 3)", "(parts.rho_bar[idx])",
-        (C,)),
+        "galsph/io/snapshot.py", "u = parts.rho_bar[idx] / ctx[\"a\"] ** 3",
+        "u = parts.rho_bar[idx] * 1.0", (C,)),
     "comoving: IC u taken as comoving": Mutant(
         "galsph/integrator.py", "values = values * self._u_factor()", "pass", (C,)),
     "decoupled: seen by the neighbours' force pass": Mutant(

@@ -145,7 +145,7 @@ def test_pair_speed_is_physical_with_the_hubble_flow(scheme):
                                viscosity="constant", alpha=1.0), period)
         hy.init_entropy(p, t, u=np.ones(n))
         tree.refit_hmax(t, p.h)
-        hy.force(p, t, np.ones(n, bool), frame=frame)
+        hy.force(p, t, np.ones(n, bool), frame=frame, heating=p.add_field("du_visc"))
         ins = np.all(np.abs(p.pos - centre) < 0.1, axis=1)     # full neighbourhoods
         c = p.c[ins]
         if eps < a * a * H:

@@ -24,7 +24,7 @@ def _state(pos, mass, u, period, scheme="pressure-entropy", dim=3, n_ngb=48.0, v
     hy.init_entropy(p, t, **{thermal: u})
     tree.refit_hmax(t, p.h)
     p.v_sig[:] = 2 * p.c
-    hy.force(p, t, np.ones(n, bool))
+    hy.force(p, t, np.ones(n, bool), heating=p.add_field("du_visc"))
     return p, t, hy
 
 
@@ -186,7 +186,7 @@ def test_viscous_heating_balances_kinetic_energy_loss():
     a_total = p.acc.copy()
     du = p.extra["du_visc"].copy()
     p.extra["alpha_eff"][:] = 0.0                      # the same pass without viscosity
-    hy.force(p, t, np.ones(n, bool))
+    hy.force(p, t, np.ones(n, bool), heating=p.add_field("du_visc"))
     a_visc = a_total - p.acc
     dekin = np.sum(p.mass * np.sum(p.vel * a_visc, axis=1))
     assert dekin < 0
@@ -256,9 +256,12 @@ def test_velocity_gradients_exact_for_linear_fields(dim):
     S = 0.5 * (M + M.T) - np.trace(M) / dim * np.diag([1.0] * dim + [0.0] * (3 - dim))
     curl = np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
     np.testing.assert_allclose(p.div_v, np.trace(M), atol=1e-9)
-    np.testing.assert_allclose(p.curl_v, np.linalg.norm(curl), atol=1e-9)
-    np.testing.assert_allclose(p.extra["shear2"], np.sum(S[:dim, :dim] ** 2), atol=1e-9)
-    np.testing.assert_allclose(p.extra["ddiv_dt"], np.trace(G) - np.trace(M @ M), atol=1e-8)
+    curl_v, shear2, ddiv_dt = np.zeros(n), np.zeros(n), np.zeros(n)   # the switches' inputs
+    hy._sums(p, t, np.ones(n, bool), np.inf, p.vel, p.acc, np.empty(n),
+             (curl_v, shear2, ddiv_dt))
+    np.testing.assert_allclose(curl_v, np.linalg.norm(curl), atol=1e-9)
+    np.testing.assert_allclose(shear2, np.sum(S[:dim, :dim] ** 2), atol=1e-9)
+    np.testing.assert_allclose(ddiv_dt, np.trace(G) - np.trace(M @ M), atol=1e-8)
 
 
 # -- the viscosity switches, the Courant step, the prediction and the entropy from u -----------
@@ -310,7 +313,7 @@ def test_courant_step_and_signal_velocity_of_a_uniform_compression():
     d = p.pos[:, 0] - p.pos[i, 0]
     d -= np.round(d)
     p.vel[:, 0] = -k * d
-    hy.force(p, t, everyone)
+    hy.force(p, t, everyone, heating=p.add_field("du_visc"))
     r = np.abs(d)
     r_max = r[(r < np.maximum(p.h, p.h[i])) & (r > 0)].max()
     assert p.v_sig[i] == pytest.approx(2 * p.c[i] + 3 * k * r_max, rel=1e-12)

@@ -93,7 +93,7 @@ def _code_state(pos, vel, mass, A, scheme, dim, n_ngb, **kw):
     tree.refit_hmax(t, p.h)
     everyone = np.ones(n, bool)
     hy.density(p, t, everyone, iterate_h=False)
-    hy.force(p, t, everyone)
+    hy.force(p, t, everyone, heating=p.add_field("du_visc"))
     return p, hy
 
 

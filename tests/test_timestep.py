@@ -60,7 +60,7 @@ def test_limiter_neighbour_loops_equal_brute_force(periodic):
     t = tree.build(pos, h, period)
     targs = (t.start, t.count, t.first_child, t.n_child, t.lo, t.hi, t.hmax, t.groups)
     expect, ngb = _brute_ngb_max_bin(pos, h, bins, period)
-    out = np.zeros(n, np.int64)
+    out = np.zeros(n, np.int8)
     ts.neighbour_max_bin(*targs, pos, h, bins, np.ones(n, bool), period, np.ones(n, bool), out)
     np.testing.assert_array_equal(out, expect)
     active = rng.random(n) < 0.2

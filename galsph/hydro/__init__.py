@@ -1,9 +1,9 @@
 """Hydro schemes behind one interface, chosen by `[hydro] scheme`.
 
-Each scheme module exports the names in `SCHEME_API`: NAME, weights(mass, A, gamma) -> x,
+Each scheme module exports the names in `SCHEME_API`: NAME, weights(mass, A, gamma, x) (into x),
 finish_density(...) (P, rho_bar, c from the density sums and their weights x),
 entropy_from_u(u, rho_bar, gamma), coupling_weights(Q, gamma) -> Z (Q = x P / y^2),
-entropy_rate(du, A, rho_bar, y, P, S, gamma, out) (dA/dt),
+entropy_rate(du, A, rho_bar, y, P, S, gamma, sel, out) (dA/dt where sel),
 predict(...) (drift rho, rho_bar, y, P, c of particles that get no density pass) and
 thermal_energy(mass, A, rho_bar, x_density, y, S, gas, gamma) -> E_th.
 `Hydro` runs the passes in order on a `Particles` store and a `tree.Tree`.
@@ -75,21 +75,25 @@ class HydroError(RuntimeError):
 
 
 # the scheme's per-particle state between passes, kept in the particle store (parts.extra):
-# the density sums, the grad-h factor, gradient and switch data, the force pass's outputs
+# the density sums, the grad-h factor, the force pass's outputs and Cullen & Dehnen's R (their
+# S:S and d(div v)/dt are the density pass's own, read by the switch update in the same pass);
+# with the Balsara switch also |curl v| and the alpha B_i the force pass takes (the other
+# switches give it parts.alpha itself)
 f8, i1 = np.float64, np.int8
 STATE_FIELDS = {
-    "y": ((), f8), "h_status": ((), i1), "F": ((), f8),
-    "shear2": ((), f8), "ddiv_dt": ((), f8), "R": ((), f8), "alpha_eff": ((), f8),
-    "du_visc": ((), f8), "max_ngb_bin": ((), i1), "min_inactive_bin": ((), i1), "S": ((), f8),
+    "y": ((), f8), "h_status": ((), i1), "F": ((), f8), "R": ((), f8),
+    "max_ngb_bin": ((), i1), "min_inactive_bin": ((), i1), "S": ((), f8),
     "x_density": ((), f8),
 }
+BALSARA_FIELDS = {"curl_v": ((), f8), "alpha_eff": ((), f8)}
+NO_ARRAY = np.empty(0)              # a density-pass output that this run does not need
 
 
 class _State:
-    """Attribute access to the scheme's arrays of a store (STATE_FIELDS)."""
+    """Attribute access to the scheme's arrays of a store (fields: name -> (shape, dtype))."""
 
-    def __init__(self, extra):
-        self.__dict__.update({k: extra[k] for k in STATE_FIELDS})
+    def __init__(self, extra, fields):
+        self.__dict__.update({k: extra[k] for k in fields})
 
 
 class Frame(NamedTuple):
@@ -128,12 +132,18 @@ class Hydro:
         self.period = np.asarray(period, dtype=np.float64)
         self.h_periodic = periodic_h_limit(self.period)
         self.h_max = min(p.h_max, self.h_periodic)
+        self.fields = STATE_FIELDS | (BALSARA_FIELDS if p.viscosity == "monaghan-balsara" else {})
 
     def state(self, parts) -> "_State":
         """The scheme's per-particle arrays in the store (created, zero, when missing)."""
-        for name, (shape, dtype) in STATE_FIELDS.items():
+        for name, (shape, dtype) in self.fields.items():
             parts.add_field(name, shape, dtype)
-        return _State(parts.extra)
+        return _State(parts.extra, self.fields)
+
+    def alpha_used(self, parts) -> np.ndarray:
+        """The alpha of each particle's viscous pair terms: alpha B_i with the Balsara switch,
+        alpha itself otherwise."""
+        return parts.extra["alpha_eff"] if "alpha_eff" in self.fields else parts.alpha
 
     # -- passes ------------------------------------------------------------------------------
     def density(self, parts, tree, active, dt=0.0, iterate_h=True, vel=None, acc=None,
@@ -146,10 +156,18 @@ class Hydro:
         p = self.p
         n = parts.n
         s = self.state(parts)
-        # writable (a read-only array would compile the viscosity update a second time)
-        dt = np.require(np.broadcast_to(np.asarray(dt, dtype=np.float64), (n,)), None, "CW")
-        x = self._sums(parts, tree, active, p.h_tolerance if iterate_h else np.inf,
-                       parts.vel if vel is None else vel, parts.acc if acc is None else acc)
+        dt = np.asarray(dt, dtype=np.float64)
+        if dt.shape != (n,) or not (dt.flags.writeable and dt.flags.c_contiguous):
+            dt = np.full(1 if dt.ndim == 0 else n, dt)   # writable (a read-only array would
+                                                         # compile the switch update twice)
+        cd = p.viscosity == "cullen-dehnen"
+        curl = s.curl_v if p.viscosity == "monaghan-balsara" else NO_ARRAY
+        # the CD switch's S:S and d(div v)/dt: this pass's own
+        shear2, ddiv = (np.empty(n), np.empty(n)) if cd else (NO_ARRAY, NO_ARRAY)
+        x = s.x_density                               # the weights of this pass, reused by force()
+        self._sums(parts, tree, active, p.h_tolerance if iterate_h else np.inf,
+                   parts.vel if vel is None else vel, parts.acc if acc is None else acc, x,
+                   (curl, shear2, ddiv))
         user_cap = self.h_max < self.h_periodic
         if user_cap:
             # a user cap: accept H = h_max, without grad-h term for those particles
@@ -171,22 +189,19 @@ class Hydro:
             s.F[capped] = 0.0
         if p.h_min > 0:                   # H held at h_min: no constraint, no grad-h term
             s.F[active & (parts.h <= p.h_min)] = 0.0
-        s.x_density[:] = x                # the weights of this pass, reused by force()
-        div, ddiv, v_sig, c, h = parts.div_v, s.ddiv_dt, parts.v_sig, parts.c, parts.h
+        div, v_sig, c, h = parts.div_v, parts.v_sig, parts.c, parts.h
         if frame is not None:               # physical gradients, speeds and lengths
             div, ddiv = self.physical_div_v(parts, frame), ddiv + p.dim * frame.H_dot
             to_c = frame.a ** (-1.5 * (p.gamma - 1.0))
             v_sig, c, h = v_sig * to_c, c * to_c, h * frame.a
-        if p.viscosity == "cullen-dehnen":
-            cullen_dehnen_update(parts.alpha, div, ddiv, s.shear2, s.R, v_sig, h, dt,
+        if cd:
+            cullen_dehnen_update(parts.alpha, div, ddiv, shear2, s.R, v_sig, h, dt,
                                  active, p.alpha_min, p.alpha_max, p.viscosity_decay)
-            s.alpha_eff[ia] = parts.alpha[ia]
         elif p.viscosity == "constant":
             parts.alpha[ia] = p.alpha
-            s.alpha_eff[ia] = p.alpha
         else:
             parts.alpha[ia] = p.alpha
-            balsara(div, parts.curl_v, c, h, p.alpha, active, s.alpha_eff)
+            balsara(div, s.curl_v, c, h, p.alpha, active, s.alpha_eff)
 
     def refresh(self, parts, tree, sel):
         """The density sums of the gas sel again, at their present H (the sums of `density`:
@@ -196,27 +211,29 @@ class Hydro:
         s = self.state(parts)
         ia = np.flatnonzero(sel)
         F = s.F[ia]
-        x = self._sums(parts, tree, sel, np.inf, parts.vel, parts.acc, gradients=False)
+        x = np.empty(parts.n)
+        self._sums(parts, tree, sel, np.inf, parts.vel, parts.acc, x)
         self._finish(parts, sel, x)
         s.F[ia] = np.where(F == 0.0, 0.0, s.F[ia])     # capped H: still no grad-h term
         s.x_density[ia] = x[ia]           # their weights now (thermal_energy: y of these weights)
 
-    def _sums(self, parts, tree, sel, tol, vel, acc, gradients=True):
+    def _sums(self, parts, tree, sel, tol, vel, acc, x, grads=None):
         """The neighbour sums of the gas sel (H iterated to tol; inf: at the present H) over
-        the seen gas: rho, y, F and (with gradients) div v, |curl v|, S:S, d(div v)/dt;
-        returns the weights x they used."""
+        the seen gas: rho, y, F and, given grads = (|curl v|, S:S, d(div v)/dt) (arrays to
+        fill, or NO_ARRAY), div v and those, at the weights it puts in x."""
         p = self.p
         s = self.state(parts)
-        x = self.scheme.weights(parts.mass, parts.A, p.gamma)
+        gradients = grads is not None
+        curl, shear2, ddiv = grads if gradients else (NO_ARRAY,) * 3
+        self.scheme.weights(parts.mass, parts.A, p.gamma, x)
         supers, group_lo, group_hi, groups = super_groups(tree, sel, SUPER_SIZE)
         solve_h_and_sums(*walk_args(tree)[:7], groups, supers, group_lo, group_hi,
                          n_workers(supers.shape[0]), parts.pos, vel, acc, parts.mass, x,
                          parts.h, sel, self.period, p.dim, self.kid, self.sigma, self.kappa,
                          p.n_ngb, tol, p.h_min, self.h_max, p.h_max_iterations,
-                         (parts.rho, s.y, s.F, parts.div_v, parts.curl_v, s.shear2, s.ddiv_dt),
+                         (parts.rho, s.y, s.F, parts.div_v, curl, shear2, ddiv),
                          gradients, s.h_status, p.viscosity == "cullen-dehnen",
                          parts.neighbour_mask())
-        return x
 
     def _finish(self, parts, sel, x):
         """P_bar, rho_bar and c of the gas sel from its sums (at the weights x)."""
@@ -228,9 +245,10 @@ class Hydro:
         """div_r v = div_x u + d H (comoving; the module docstring)."""
         return parts.div_v + self.p.dim * frame.H
 
-    def force(self, parts, tree, active, frame=None):
+    def force(self, parts, tree, active, frame=None, heating=None):
         """Hydro accelerations and dA/dt for active particles (after `density`); comoving with
-        a frame (module docstring)."""
+        a frame (module docstring).  heating: an array to receive the active particles' du/dt
+        of viscosity and conduction (else the pass keeps it to itself)."""
         p = self.p
         hubble_a2, fac_mu, div = 0.0, 1.0, parts.div_v
         if frame is not None:
@@ -252,13 +270,15 @@ class Hydro:
             u = parts.A * parts.rho_bar ** (p.gamma - 1.0) / (p.gamma - 1.0)
         else:
             u = parts.P_bar                     # not read
+        du = np.empty(parts.n) if heating is None else heating
         supers, group_lo, group_hi, groups = super_groups(tree, active, SUPER_SIZE)
         force_pass(*walk_args(tree)[:7], groups, supers, group_lo, group_hi,
                    n_workers(supers.shape[0]), parts.pos,
-                   parts.vel, parts.mass, parts.h, x, Q, s.F, parts.rho, parts.c, s.alpha_eff, div,
-                   parts.time_bin, Z, active, self.period, p.dim, self.kid, self.sigma,
+                   parts.vel, parts.mass, parts.h, x, Q, s.F, parts.rho, parts.c,
+                   self.alpha_used(parts), div, parts.time_bin, Z, active, self.period, p.dim,
+                   self.kid, self.sigma,
                    u, parts.P_bar, p.conductivity, hubble_a2, fac_mu,
-                   parts.acc, s.du_visc, parts.v_sig, s.R, s.max_ngb_bin,
+                   parts.acc, du, parts.v_sig, s.R, s.max_ngb_bin,
                    s.min_inactive_bin, s.S, seen, track)
         if not track and bins.size:     # one bin b for all gas: the neighbour bins are b too
             b = bins[0]
@@ -266,16 +286,12 @@ class Hydro:
             s.min_inactive_bin[active] = 127 if np.all(active[gas]) else b
         off = np.flatnonzero(active & ~seen & gas)    # decoupled: no hydro force or heating,
         parts.acc[off] = 0.0                           # neither limits nor is limited
-        s.du_visc[off] = 0.0
+        du[off] = 0.0
         s.max_ngb_bin[off] = 0
         s.min_inactive_bin[off] = 127
         del Z, Q
-        if np.all(active):                   # in place: no per-particle temporaries
-            self.scheme.entropy_rate(s.du_visc, parts.A, parts.rho_bar, s.y, parts.P_bar, s.S,
-                                     p.gamma, parts.dAdt)
-        else:
-            a = np.flatnonzero(active)
-            parts.dAdt[a] = self.entropy_rate(parts, a, s.du_visc[a])
+        self.scheme.entropy_rate(du, parts.A, parts.rho_bar, s.y, parts.P_bar, s.S,
+                                 p.gamma, active, parts.dAdt)     # in place: no gathered copies
 
     def predict(self, parts, mask, dt):
         """Drift the density-pass state (rho, rho_bar, y, P, c) of the `mask` particles by dt, at
@@ -291,7 +307,8 @@ class Hydro:
         s = self.state(parts)
         out = np.empty(len(du))
         self.scheme.entropy_rate(du, parts.A[rows], parts.rho_bar[rows], s.y[rows],
-                                 parts.P_bar[rows], s.S[rows], self.p.gamma, out)
+                                 parts.P_bar[rows], s.S[rows], self.p.gamma,
+                                 np.ones(len(du), np.bool_), out)
         return out
 
     def entropy_floor(self, parts, mask, u_min):

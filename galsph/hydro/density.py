@@ -215,9 +215,12 @@ def _final_sums(i, lx, m, h, vel, acc, kernel, dim, sigma, with_acc, out, with_g
     B[2, 2] = azz
     div, curl, s2, ddiv = gradient_estimates(M[0], M[1], M[2], dim, M[3], M[4], M[5])
     out[3][i] = div
-    out[4][i] = curl
-    out[5][i] = s2
-    out[6][i] = ddiv
+    if out[4].shape[0]:           # the switches' inputs where their arrays are given
+        out[4][i] = curl
+    if out[5].shape[0]:
+        out[5][i] = s2
+    if out[6].shape[0]:
+        out[6][i] = ddiv
     return n, dn
 
 
@@ -228,7 +231,8 @@ def solve_h_and_sums(tstart, tcount, first, nchild, tlo, thi, thmax, groups, sup
                      out, with_grad, status, with_acc, gas):
     """Iterate H_i to kappa_d H^d n_i = N_ngb for active particles, then accumulate the sums
     over the neighbours j with gas[j] (and i itself) into out = (rho, y, F, div v, |curl v|,
-    S:S, d(div v)/dt), the last four only if with_grad.  The groups of a super-group (supers[si]
+    S:S, d(div v)/dt), the last four only if with_grad (and each of the last three only into
+    an array of length > 0).  The groups of a super-group (supers[si]
     holds groups[group_lo[si]:group_hi[si]], tree.super_groups) take their leaves from one walk
     of the tree for all of them (ranges_within); a group whose H outgrow it walks on its own."""
     counter = work_counter()

@@ -25,12 +25,10 @@ NAME = "pressure-entropy"
 
 
 @njit(cache=True, parallel=True)
-def weights(mass, A, gamma):
-    """x_j = m_j A_j^(1/gamma)."""
-    x = np.empty_like(mass)
+def weights(mass, A, gamma, x):
+    """x_j = m_j A_j^(1/gamma) into x."""
     for j in prange(mass.shape[0]):
         x[j] = mass[j] * A[j] ** (1.0 / gamma)
-    return x
 
 
 @njit(cache=True, parallel=True)
@@ -52,10 +50,12 @@ def coupling_weights(Q, gamma):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def entropy_rate(du, A, rho_bar, y, P, S, gamma, out):
-    """dA/dt = gamma A^(1-1/gamma) du / (y^(gamma-1)/(gamma-1) + S) into out (y^(gamma-1) =
-    P_bar / y)."""
+def entropy_rate(du, A, rho_bar, y, P, S, gamma, sel, out):
+    """dA/dt = gamma A^(1-1/gamma) du / (y^(gamma-1)/(gamma-1) + S) into out where sel
+    (y^(gamma-1) = P_bar / y)."""
     for i in prange(du.shape[0]):
+        if not sel[i]:
+            continue
         dAt = du[i] / (P[i] / y[i] / (gamma - 1.0) + S[i])
         out[i] = gamma * A[i] ** (1.0 - 1.0 / gamma) * dAt
 

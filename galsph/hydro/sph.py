@@ -16,9 +16,9 @@ from numba import njit, prange
 NAME = "density-entropy"
 
 
-def weights(mass, A, gamma):
-    """x_j = m_j."""
-    return mass.copy()
+def weights(mass, A, gamma, x):
+    """x_j = m_j into x."""
+    x[:] = mass
 
 
 @njit(cache=True, parallel=True)
@@ -38,10 +38,11 @@ def coupling_weights(Q, gamma):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def entropy_rate(du, A, rho_bar, y, P, S, gamma, out):
-    """dA/dt = (gamma - 1) rho^(1-gamma) du/dt into out."""
+def entropy_rate(du, A, rho_bar, y, P, S, gamma, sel, out):
+    """dA/dt = (gamma - 1) rho^(1-gamma) du/dt into out where sel."""
     for i in prange(du.shape[0]):
-        out[i] = (gamma - 1.0) * du[i] / rho_bar[i] ** (gamma - 1.0)
+        if sel[i]:
+            out[i] = (gamma - 1.0) * du[i] / rho_bar[i] ** (gamma - 1.0)
 
 
 @njit(cache=True)

@@ -95,10 +95,13 @@ def gradient_estimates(E, Bv, Ba, dim, Ei, V, G):
 @njit(cache=True, parallel=True)
 def cullen_dehnen_update(alpha, div_v, ddiv_dt, shear2, R, v_sig, h, dt, active,
                          alpha_min, alpha_max, decay_length):
-    """CD10 alpha update with the limiter xi (see module docstring)."""
+    """CD10 alpha update with the limiter xi (see module docstring); dt per particle, or one
+    value for all (length 1)."""
+    one_dt = dt.shape[0] == 1
     for i in prange(alpha.shape[0]):
         if not active[i]:
             continue
+        dt_i = dt[0] if one_dt else dt[i]
         A = 0.0
         if div_v[i] < 0.0 and ddiv_dt[i] < 0.0:
             t = 1.0 - R[i]
@@ -114,7 +117,7 @@ def cullen_dehnen_update(alpha, div_v, ddiv_dt, shear2, R, v_sig, h, dt, active,
         if a < a_loc:
             a = a_loc
         else:
-            a = a_loc + (a - a_loc) * math.exp(-2.0 * decay_length * vs * dt[i] / H)
+            a = a_loc + (a - a_loc) * math.exp(-2.0 * decay_length * vs * dt_i / H)
         alpha[i] = max(a, alpha_min)
 
 

@@ -46,8 +46,9 @@ def _wrapped_positions(parts, idx, ctx):
     if ctx["periodic"]:
         for d, side in enumerate(ctx["box"]):
             if side > 0:
-                x = np.mod(pos[:, d], side)
-                pos[:, d] = np.where(x >= side, x - side, x)   # mod of tiny negatives rounds to L
+                x = pos[:, d]
+                np.mod(x, side, out=x)
+                x[x >= side] -= side                  # mod of tiny negatives rounds to L
     return pos
 
 
@@ -55,7 +56,11 @@ def _internal_energy(parts, idx, ctx):
     """u = A rho_bar^(gamma-1) / (gamma-1) (psph.md; = A rho^(gamma-1)/(gamma-1) when rho_bar = rho),
     physical: rho_bar = rho_bar_c / a^3."""
     g = ctx["gamma"]
-    return parts.A[idx] * (parts.rho_bar[idx] / ctx["a"] ** 3) ** (g - 1.0) / (g - 1.0)
+    u = parts.rho_bar[idx] / ctx["a"] ** 3            # in place from here: one array
+    u **= g - 1.0
+    u *= parts.A[idx]
+    u /= g - 1.0
+    return u
 
 
 def _velocities(parts, idx, ctx):
@@ -209,6 +214,8 @@ def _write(f, parts, head, params, ctx, module_fields=()):
         idx = np.flatnonzero(parts.ptype == t)
         if idx.size == 0:
             continue
+        if idx[-1] - idx[0] + 1 == idx.size:          # one run (a gas-only store): views
+            idx = slice(int(idx[0]), int(idx[-1]) + 1)
         grp = f.create_group(f"PartType{t}")
         for fld in FIELDS:
             if t not in fld.ptypes:
