@@ -18,6 +18,7 @@ from . import __version__
 from . import config as cfgmod
 from . import kernels, units
 from . import timestep as ts
+from . import warm
 from .checks import check_particles
 from .config import ConfigError
 from .io import checkpoint as ckpt
@@ -408,10 +409,9 @@ class Run:
         self.rundir = Path(rundir)
         self.restart = restart
         self.notes = []              # messages for the log once it is open
-        if restart:
-            self.setup = configure(self.rundir, overrides)
-        else:
-            self.setup = prepare(self.rundir, overrides, from_snapshot)
+        raw = None if restart or from_snapshot is None else \
+            snapshot_start(self.rundir / "config.toml", Path(from_snapshot))
+        self.setup = configure(self.rundir, overrides, raw)
         cfg = self.setup.config
         self.outdir = self.rundir / cfg.output["directory"]
         shown = cfgmod.toml_repr(cfg.output["directory"])
@@ -436,6 +436,14 @@ class Run:
             if from_snapshot is not None and inside in Path(from_snapshot).resolve().parents:
                 raise ConfigError(f"{from_snapshot}: is inside the output directory that "
                                   "--overwrite would delete; copy it elsewhere first")
+        # a cold cache: the force pass and the step kernels compile on the other core meanwhile
+        self.compiler = warm.start(self.rundir, overrides)
+        if not restart:
+            try:
+                build_ics(self.setup, self.rundir)
+            except BaseException:
+                warm.stop(self.compiler)
+                raise
         self.overwrite = overwrite
         self.quiet = quiet or not cfg.output["progress"]
         self.max_steps = max_steps
@@ -686,6 +694,7 @@ class Run:
             for sig, old in handlers.items():
                 signal.signal(sig, old)
             self.finish_progress()
+            warm.stop(self.compiler)
         wall = wallclock.time() - wall0
         rate = (self.integ.updates - self.updates0) / wall if wall > 0 else 0.0
         if stopped:

@@ -97,6 +97,9 @@ MUTANTS = {
     "Courant step without its factor 2": Mutant(
         "galsph/hydro/__init__.py", "return 2.0 * courant * parts.h[active] / parts.v_sig[active]",
         "return courant * parts.h[active] / parts.v_sig[active]", (H,)),
+    "a step grows off its grid (aligned_bin one bin too coarse)": Mutant(
+        "galsph/timestep.py", "((ti_now & -ti_now).bit_length() - 1), 0)",
+        "((ti_now & -ti_now).bit_length()), 0)", (T,)),
     "limiter allows 8x (delta 2 -> 3)": Mutant(
         "galsph/timestep.py", "LIMITER_DELTA = 2 ", "LIMITER_DELTA = 3 ", (T,)),
     "limiter ignores neighbours active together": Mutant(
@@ -345,6 +348,9 @@ MUTANTS = {
         "vphi = (x[:, 1] * v[:, 0] - x[:, 0] * v[:, 1]) / R", (DA,)),
     "SFH: comoving formation times read as code times": Mutant(
         "galsph/analysis.py", "if ds.cosmological_simulation else", "if False else", (DA,)),
+    "compile helper: the force pass primed with other types than the run's": Mutant(
+        "galsph/warm.py", "    gas = integ.gas\n", "    gas = integ.gas.astype(np.uint8)\n",
+        ("tests/test_warm.py",)),
 }
 
 
