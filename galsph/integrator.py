@@ -61,6 +61,7 @@ from .timestep import DRIFT, ENTROPY, EXTERNAL, GRAVITY, HYDRO, table_value
 from .coupling import StepContext
 from .hydro import Frame, Hydro
 from .particles import DEFAULTED, FIELDS, OPTIONAL, Particles
+from .threads import n_workers
 
 
 class StateError(RuntimeError):
@@ -437,8 +438,7 @@ class Integrator:
         mb = np.zeros(p.n, np.int8)
         todo = sel
         for _ in range(64):
-            ts.neighbour_max_bin(*treemod.walk_args(self.tree, todo), p.pos, p.h, p.time_bin,
-                                 todo, self.period, self.seen, mb)
+            self._neighbour_max_bin(todo, mb)
             raised = todo & (p.time_bin < mb - ts.LIMITER_DELTA)
             if not np.any(raised):
                 return
@@ -447,6 +447,14 @@ class Integrator:
             ts.flag_wakeups(*treemod.walk_args(self.tree, raised), p.pos, p.h, p.time_bin,
                             raised, self.period, self.seen, todo, raised)
             todo &= sel
+
+    def _neighbour_max_bin(self, sel, out):
+        """out_i = the largest bin among the gas neighbours of each sel particle."""
+        p = self.parts
+        supers, group_lo, group_hi, groups = treemod.super_groups(self.tree, sel, ts.SUPER_SIZE)
+        ts.neighbour_max_bin(*treemod.walk_args(self.tree)[:7], groups, supers, group_lo,
+                             group_hi, n_workers(supers.shape[0]), p.pos, p.h, p.time_bin, sel,
+                             self.period, self.seen, out)
 
     def _new_bins(self, active):
         """New bins of the active particles (index array): their criteria, the limiter against
@@ -485,8 +493,7 @@ class Integrator:
             if not np.any(low):
                 return
             mb = np.zeros(p.n, np.int8)
-            ts.neighbour_max_bin(*treemod.walk_args(self.tree, low), p.pos, p.h, p.time_bin,
-                                 low, self.period, self.seen, mb)
+            self._neighbour_max_bin(low, mb)
             p.time_bin[low] = np.maximum(p.time_bin[low], mb[low] - ts.LIMITER_DELTA)
             sources = low
 
@@ -510,8 +517,7 @@ class Integrator:
         if not np.any(wake):
             return wake
         mb = np.zeros(p.n, np.int8)
-        ts.neighbour_max_bin(*treemod.walk_args(self.tree, wake), p.pos, p.h, p.time_bin, wake,
-                             self.period, self.seen, mb)
+        self._neighbour_max_bin(wake, mb)
         self._sources_closed(np.flatnonzero(wake), False)
         old_bin = p.time_bin[wake].astype(np.int64)
         b = ts.align_to(np.maximum(mb[wake] - ts.LIMITER_DELTA, old_bin + 1), self.ti)

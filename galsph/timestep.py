@@ -22,12 +22,15 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .tree import SYMMETRIC, candidate_buffers, collect_candidates, runs_in_reach, separation
+from .threads import take, work_counter
+from .tree import (SYMMETRIC, candidate_buffers, collect_candidates, group_boxes, nearest_image,
+                   runs_in_reach, separation)
 
 MAX_DEPTH = 56                      # ticks per segment 2^56; bins 0 .. MAX_BIN
 MAX_BIN = MAX_DEPTH - 1
 TICKS = np.int64(1) << np.int64(MAX_DEPTH)
 LIMITER_DELTA = 2                   # largest allowed bin difference between neighbours
+SUPER_SIZE = 384                    # particles of a super-group of neighbour_max_bin at most
 BLOCK = 1 << 16                     # steps per block of Timeline.bins_for
 _DTI = np.left_shift(np.int64(1), MAX_DEPTH - np.arange(MAX_DEPTH + 1, dtype=np.int64))
 
@@ -150,31 +153,89 @@ def _group_candidates(tstart, tcount, first, nchild, tlo, thi, thmax, g, pos, h,
 
 
 @njit(cache=True, parallel=True)
-def neighbour_max_bin(tstart, tcount, first, nchild, tlo, thi, thmax, groups, pos, h, bins,
-                      select, period, gas, out):
-    """out_i = max_j bins_j over neighbours r_ij < max(H_i, H_j), j != i, for selected i."""
-    for gi in prange(groups.shape[0]):
-        g = groups[gi]
-        s = tstart[g]
-        e = s + tcount[g]
-        cj, cx, nc, exact, lr, lb, nb, runs = _group_candidates(tstart, tcount, first, nchild,
-                                                                tlo, thi, thmax, g, pos, h,
-                                                                select, period, gas)
-        for i in range(s, e):
-            if not select[i]:
+def neighbour_max_bin(tstart, tcount, first, nchild, tlo, thi, thmax, groups, supers, group_lo,
+                      group_hi, n_threads, pos, h, bins, select, period, gas, out):
+    """out_i = max_j bins_j over neighbours r_ij < max(H_i, H_j), j != i, for selected i (-1 if
+    none).  Per super-group (supers[si] holds groups[group_lo[si]:group_hi[si]],
+    tree.super_groups) the candidates of its selected particles are collected once with their
+    bins; each group takes the boxes in its reach and their largest bin, each particle scans
+    the boxes in its own until a neighbour holds that bin (in a region of one bin, the first).
+    """
+    counter = work_counter()
+    for worker in prange(n_threads):    # each thread takes the next super-group (threads.py)
+        cj, cx, lr, lb, runs = candidate_buffers()
+        cb = np.empty(cj.shape[0], np.int64)
+        glr = np.empty((lr.shape[0], 2), np.int64)
+        glb = np.empty((lr.shape[0], 7))
+        while True:
+            si = take(counter)
+            if si >= supers.shape[0]:
+                break
+            sup = supers[si]
+            radius = 0.0
+            for i in range(tstart[sup], tstart[sup] + tcount[sup]):
+                if select[i]:
+                    radius = max(radius, h[i])
+            if radius == 0.0:
                 continue
-            Hi2 = h[i] * h[i]
-            bmax = -1
-            nrun = runs_in_reach(lr, lb, nb, pos[i, 0], pos[i, 1], pos[i, 2], Hi2, True, exact,
-                                 runs)
-            for q in range(nrun):
-                for k in range(runs[q, 0], runs[q, 1]):
-                    dx, dy, dz = separation(cx, k, pos[i, 0], pos[i, 1], pos[i, 2], exact,
-                                            period)
-                    r2 = dx * dx + dy * dy + dz * dz
-                    if (r2 < Hi2 or r2 < cx[3, k] * cx[3, k]) and cj[k] != i:
-                        bmax = max(bmax, bins[cj[k]])
-            out[i] = bmax
+            cj, cx, nc, exact, lr, lb, runs, nb = collect_candidates(
+                tstart, tcount, first, nchild, tlo, thi, thmax, sup, radius, SYMMETRIC, period,
+                pos, h, cj, cx, gas, lr, lb, runs)
+            if cb.shape[0] < nc:
+                cb = np.empty(cj.shape[0], np.int64)
+            for k in range(nc):
+                cb[k] = bins[cj[k]]
+            if glr.shape[0] < nb:
+                glr = np.empty((lr.shape[0], 2), np.int64)
+                glb = np.empty((lr.shape[0], 7))
+            for gi in range(group_lo[si], group_hi[si]):
+                g = groups[gi]
+                radius = 0.0
+                for i in range(tstart[g], tstart[g] + tcount[g]):
+                    if select[i]:
+                        radius = max(radius, h[i])
+                if radius == 0.0:
+                    continue
+                gnb = group_boxes(lr, lb, nb, tlo[g], thi[g], radius, exact, glr, glb)
+                top = np.int64(-1)          # no neighbour of the group has a larger bin
+                for b in range(gnb):
+                    for k in range(glr[b, 0], glr[b, 1]):
+                        top = max(top, cb[k])
+                for i in range(tstart[g], tstart[g] + tcount[g]):
+                    if not select[i]:
+                        continue
+                    xi = pos[i, 0]
+                    yi = pos[i, 1]
+                    zi = pos[i, 2]
+                    Hi2 = h[i] * h[i]
+                    bmax = np.int64(-1)
+                    for j in range(tstart[g], tstart[g] + tcount[g]):   # its own group first
+                        if j == i or not gas[j]:
+                            continue
+                        dx = nearest_image(pos[j, 0] - xi, period[0])
+                        dy = nearest_image(pos[j, 1] - yi, period[1])
+                        dz = nearest_image(pos[j, 2] - zi, period[2])
+                        r2 = dx * dx + dy * dy + dz * dz
+                        if r2 < Hi2 or r2 < h[j] * h[j]:
+                            bmax = max(bmax, np.int64(bins[j]))
+                            if bmax == top:
+                                break
+                    if bmax == top:                 # (in a region of one bin, the usual case)
+                        out[i] = bmax
+                        continue
+                    nrun = runs_in_reach(glr, glb, gnb, xi, yi, zi, Hi2, True, exact, runs)
+                    for q in range(nrun):
+                        for k in range(runs[q, 0], runs[q, 1]):
+                            dx, dy, dz = separation(cx, k, xi, yi, zi, exact, period)
+                            r2 = dx * dx + dy * dy + dz * dz
+                            Hj = cx[3, k]
+                            if (r2 < Hi2 or r2 < Hj * Hj) and cj[k] != i:
+                                bmax = max(bmax, cb[k])
+                                if bmax == top:     # (uniform bins: the first neighbour)
+                                    break
+                        if bmax == top:
+                            break
+                    out[i] = bmax
 
 
 @njit(cache=True, parallel=True)

@@ -56,8 +56,8 @@ MUTANTS = {
         "galsph/hydro/force.py", "((pr[_X, t] - Fi) * Qi * dWi + (xi - pr[_F, t]) * pr[_Q, t] * dWj)",
         "((pr[_X, t] + Fi) * Qi * dWi + (xi + pr[_F, t]) * pr[_Q, t] * dWj)", (L, H)),
     "P_bar = y^(1/gamma)": Mutant(
-        "galsph/hydro/psph.py", "rho_bar[i] = mass[i] * y[i] / x[i]\n        P[i] = y[i] ** gamma",
-        "rho_bar[i] = mass[i] * y[i] / x[i]\n        P[i] = y[i] ** (1.0 / gamma)", (L, H)),
+        "galsph/hydro/psph.py", "rho_bar[i] = mass[i] * y[i] / x[i]\n    P[i] = y[i] ** gamma",
+        "rho_bar[i] = mass[i] * y[i] / x[i]\n    P[i] = y[i] ** (1.0 / gamma)", (L, H)),
     "P-SPH weight x = m A^(1 - 1/gamma)": Mutant(
         "galsph/hydro/psph.py", "x[j] = mass[j] * A[j] ** (1.0 / gamma)",
         "x[j] = mass[j] * A[j] ** (1.0 - 1.0 / gamma)", (L, H)),
@@ -102,6 +102,14 @@ MUTANTS = {
         "((ti_now & -ti_now).bit_length()), 0)", (T,)),
     "limiter allows 8x (delta 2 -> 3)": Mutant(
         "galsph/timestep.py", "LIMITER_DELTA = 2 ", "LIMITER_DELTA = 3 ", (T,)),
+    "limiter: a group's own scan takes neighbours that are not gas": Mutant(
+        "galsph/timestep.py", "if j == i or not gas[j]:", "if j == i:", (T,)),
+    "limiter: the scan stops at the first neighbour, whatever its bin": Mutant(
+        "galsph/timestep.py", "                                if bmax == top:     # (uniform",
+        "                                if bmax >= 0:     # (uniform", (T,)),
+    "selection: the rows of a sparse mask without its first": Mutant(
+        "galsph/selection.py", "    return np.flatnonzero(mask)\n", "    return np.flatnonzero(mask)[1:]\n",
+        ("tests/test_selection.py", H)),
     "limiter ignores neighbours active together": Mutant(
         "galsph/integrator.py", "self._limit_active_neighbours(active, active[b > old])", "pass",
         (T,)),

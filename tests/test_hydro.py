@@ -5,6 +5,7 @@ import pytest
 from galsph import kernels, tree
 from galsph.hydro import SCHEME_API, SCHEMES, Hydro, HydroError, HydroParams
 from galsph.hydro.viscosity import balsara, cullen_dehnen_update
+from galsph.selection import DENSE
 from galsph.ics.lattice import lattice
 from galsph.particles import Particles
 
@@ -269,13 +270,17 @@ def test_velocity_gradients_exact_for_linear_fields(dim):
 def _cd(alpha, div_v, ddiv_dt, shear2, R, active=True, dt=0.1):
     """One CD10 update with H = 0.1, v_sig = 4 (v_s = 2), alpha_max = 2, alpha_min = 0.05,
     decay length 0.05; returns the new alpha."""
-    a = np.array([alpha, 0.7])
-    cullen_dehnen_update(a, np.array([div_v, div_v]), np.array([ddiv_dt, ddiv_dt]),
-                         np.array([shear2, shear2]), np.array([R, R]), np.full(2, 4.0),
-                         np.full(2, 0.1), np.full(2, dt), np.array([active, False]),
-                         0.05, 2.0, 0.05)
-    assert a[1] == 0.7                                   # inactive: untouched
-    return a[0]
+    out = []
+    mask = np.array([active, False])
+    for rows in (DENSE, np.flatnonzero(mask)):           # over the mask, over its rows
+        a = np.array([alpha, 0.7])
+        cullen_dehnen_update(a, np.array([div_v, div_v]), np.array([ddiv_dt, ddiv_dt]),
+                             np.array([shear2, shear2]), np.array([R, R]), np.full(2, 4.0),
+                             np.full(2, 0.1), np.full(2, dt), mask, rows, 0.05, 2.0, 0.05)
+        assert a[1] == 0.7                               # inactive: untouched
+        out.append(a[0])
+    assert out[0] == out[1]
+    return out[0]
 
 
 def test_cullen_dehnen_switch_values():
@@ -295,10 +300,13 @@ def test_cullen_dehnen_switch_values():
 def test_balsara_factor_values():
     div = np.array([-3.0, -3.0, 0.0, 2.0])
     curl = np.array([4.0, 0.0, 5.0, 0.0])
-    out = np.full(4, -1.0)
-    balsara(div, curl, np.ones(4), np.full(4, 0.1), 0.8, np.array([True, True, True, False]), out)
-    np.testing.assert_allclose(out[:3], 0.8 * np.array([3 / 7.001, 3 / 3.001, 0.0]), rtol=1e-14)
-    assert out[3] == -1.0
+    active = np.array([True, True, True, False])
+    for rows in (DENSE, np.flatnonzero(active)):         # over the mask, over its rows
+        out = np.full(4, -1.0)
+        balsara(div, curl, np.ones(4), np.full(4, 0.1), 0.8, active, rows, out)
+        np.testing.assert_allclose(out[:3], 0.8 * np.array([3 / 7.001, 3 / 3.001, 0.0]),
+                                   rtol=1e-14)
+        assert out[3] == -1.0
 
 
 def test_courant_step_and_signal_velocity_of_a_uniform_compression():

@@ -36,13 +36,15 @@ def test_growth_only_one_bin_and_only_on_the_grid():
     assert ts.align_to(np.array([2, 3, 6]), 3 * ts.dti(5)).tolist() == [5, 5, 6]
 
 
-def _brute_ngb_max_bin(pos, h, bins, period):
+def _brute_ngb_max_bin(pos, h, bins, period, gas=None):
     d = pos[:, None, :] - pos[None, :, :]
     for k in range(3):
         if period[k] > 0:
             d[:, :, k] -= period[k] * np.round(d[:, :, k] / period[k])
     r = np.sqrt((d ** 2).sum(-1))
     ngb = (r < np.maximum(h[:, None], h[None, :])) & ~np.eye(len(pos), dtype=bool)
+    if gas is not None:                                  # neighbours among the gas only
+        ngb &= gas[None, :]
     return np.where(ngb, bins[None, :], -1).max(1), ngb
 
 
@@ -60,9 +62,20 @@ def test_limiter_neighbour_loops_equal_brute_force(periodic):
     t = tree.build(pos, h, period)
     targs = (t.start, t.count, t.first_child, t.n_child, t.lo, t.hi, t.hmax, t.groups)
     expect, ngb = _brute_ngb_max_bin(pos, h, bins, period)
-    out = np.zeros(n, np.int8)
-    ts.neighbour_max_bin(*targs, pos, h, bins, np.ones(n, bool), period, np.ones(n, bool), out)
-    np.testing.assert_array_equal(out, expect)
+    # random bins, and one bin but for a few (most particles settle on their own group)
+    few = np.full(n, 3, np.int8)
+    few[rng.choice(n, 12, replace=False)] = 7
+    gas = rng.random(n) < 0.9
+    for b, g in ((bins, np.ones(n, bool)), (few, np.ones(n, bool)), (few, gas)):
+        want = _brute_ngb_max_bin(pos, h, b, period, g)[0]
+        for select in (np.ones(n, bool), rng.random(n) < 0.1):      # all, and a few
+            supers, group_lo, group_hi, groups = tree.super_groups(t, select, ts.SUPER_SIZE)
+            out = np.full(n, 99, np.int8)
+            ts.neighbour_max_bin(*targs[:7], groups, supers, group_lo, group_hi, 2, pos, h, b,
+                                 select, period, g, out)
+            np.testing.assert_array_equal(out[select], want[select])
+            assert np.all(out[~select] == 99)
+    assert 20 < (_brute_ngb_max_bin(pos, h, few, period)[0] == 7).sum() < n - 100
     active = rng.random(n) < 0.2
     wake = np.zeros(n, bool)
     sources = active & (rng.random(n) < 0.5)

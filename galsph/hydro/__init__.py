@@ -3,7 +3,8 @@
 Each scheme module exports the names in `SCHEME_API`: NAME, weights(mass, A, gamma, x) (into x),
 finish_density(...) (P, rho_bar, c from the density sums and their weights x),
 entropy_from_u(u, rho_bar, gamma), coupling_weights(Q, gamma) -> Z (Q = x P / y^2),
-entropy_rate(du, A, rho_bar, y, P, S, gamma, sel, out) (dA/dt where sel),
+entropy_rate(du, A, rho_bar, y, P, S, gamma, sel, rows, out) (dA/dt where sel; rows: its
+indices, or DENSE, galsph.selection),
 predict(...) (drift rho, rho_bar, y, P, c of particles that get no density pass) and
 thermal_energy(mass, A, rho_bar, x_density, y, S, gas, gamma) -> E_th.
 `Hydro` runs the passes in order on a `Particles` store and a `tree.Tree`.
@@ -36,6 +37,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import kernels
+from ..selection import DENSE, rows_of
 from ..threads import n_workers
 from ..tree import super_groups, walk_args
 from . import psph, sph
@@ -184,7 +186,8 @@ class Hydro:
                              parts.ids[bad])
         # index arrays when few particles are active, views when all are
         ia = slice(None) if np.all(active) else np.flatnonzero(active)
-        self._finish(parts, active, x)
+        rows = rows_of(active)
+        self._finish(parts, active, x, rows)
         if user_cap:
             s.F[capped] = 0.0
         if p.h_min > 0:                   # H held at h_min: no constraint, no grad-h term
@@ -196,12 +199,12 @@ class Hydro:
             v_sig, c, h = v_sig * to_c, c * to_c, h * frame.a
         if cd:
             cullen_dehnen_update(parts.alpha, div, ddiv, shear2, s.R, v_sig, h, dt,
-                                 active, p.alpha_min, p.alpha_max, p.viscosity_decay)
+                                 active, rows, p.alpha_min, p.alpha_max, p.viscosity_decay)
         elif p.viscosity == "constant":
             parts.alpha[ia] = p.alpha
         else:
             parts.alpha[ia] = p.alpha
-            balsara(div, s.curl_v, c, h, p.alpha, active, s.alpha_eff)
+            balsara(div, s.curl_v, c, h, p.alpha, active, rows, s.alpha_eff)
 
     def refresh(self, parts, tree, sel):
         """The density sums of the gas sel again, at their present H (the sums of `density`:
@@ -213,7 +216,7 @@ class Hydro:
         F = s.F[ia]
         x = np.empty(parts.n)
         self._sums(parts, tree, sel, np.inf, parts.vel, parts.acc, x)
-        self._finish(parts, sel, x)
+        self._finish(parts, sel, x, rows_of(sel))
         s.F[ia] = np.where(F == 0.0, 0.0, s.F[ia])     # capped H: still no grad-h term
         s.x_density[ia] = x[ia]           # their weights now (thermal_energy: y of these weights)
 
@@ -235,10 +238,11 @@ class Hydro:
                          gradients, s.h_status, p.viscosity == "cullen-dehnen",
                          parts.neighbour_mask())
 
-    def _finish(self, parts, sel, x):
-        """P_bar, rho_bar and c of the gas sel from its sums (at the weights x)."""
+    def _finish(self, parts, sel, x, rows):
+        """P_bar, rho_bar and c of the gas sel (rows: rows_of(sel)) from its sums (at the
+        weights x)."""
         p, s = self.p, self.state(parts)
-        self.scheme.finish_density(s.y, parts.rho, x, parts.mass, parts.A, p.gamma, sel,
+        self.scheme.finish_density(s.y, parts.rho, x, parts.mass, parts.A, p.gamma, sel, rows,
                                    parts.P_bar, parts.rho_bar, parts.c)
 
     def physical_div_v(self, parts, frame):
@@ -291,15 +295,15 @@ class Hydro:
         s.min_inactive_bin[off] = 127
         del Z, Q
         self.scheme.entropy_rate(du, parts.A, parts.rho_bar, s.y, parts.P_bar, s.S,
-                                 p.gamma, active, parts.dAdt)     # in place: no gathered copies
+                                 p.gamma, active, rows_of(active), parts.dAdt)     # in place: no gathered copies
 
     def predict(self, parts, mask, dt):
         """Drift the density-pass state (rho, rho_bar, y, P, c) of the `mask` particles by dt, at
         their entropy of the new time (predicted by the integrator beforehand)."""
         if "y" not in parts.extra:
             return
-        self.scheme.predict(mask, parts.div_v, dt, parts.A, self.p.gamma, parts.rho,
-                            parts.rho_bar, parts.extra["y"], parts.P_bar, parts.c)
+        self.scheme.predict(mask, rows_of(mask), parts.div_v, dt, parts.A, self.p.gamma,
+                            parts.rho, parts.rho_bar, parts.extra["y"], parts.P_bar, parts.c)
 
     def entropy_rate(self, parts, rows, du):
         """dA/dt of the rows that turns the specific heating rate du (of the comoving sums' units)
@@ -308,7 +312,7 @@ class Hydro:
         out = np.empty(len(du))
         self.scheme.entropy_rate(du, parts.A[rows], parts.rho_bar[rows], s.y[rows],
                                  parts.P_bar[rows], s.S[rows], self.p.gamma,
-                                 np.ones(len(du), np.bool_), out)
+                                 np.ones(len(du), np.bool_), DENSE, out)
         return out
 
     def entropy_floor(self, parts, mask, u_min):

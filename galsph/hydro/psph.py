@@ -21,6 +21,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from ..selection import dense
+
 NAME = "pressure-entropy"
 
 
@@ -31,16 +33,24 @@ def weights(mass, A, gamma, x):
         x[j] = mass[j] * A[j] ** (1.0 / gamma)
 
 
+@njit(cache=True, inline="always")
+def _finish(i, y, rho, x, mass, gamma, P, rho_bar, c):
+    rho_bar[i] = mass[i] * y[i] / x[i]
+    P[i] = y[i] ** gamma
+    c[i] = math.sqrt(gamma * P[i] / rho_bar[i])
+
+
 @njit(cache=True, parallel=True)
-def finish_density(y, rho, x, mass, A, gamma, active, P, rho_bar, c):
+def finish_density(y, rho, x, mass, A, gamma, active, rows, P, rho_bar, c):
     """P_bar = y^gamma, rho_bar = y / A^(1/gamma) = m y / x (x = m A^(1/gamma), the weights of
-    the sums), c."""
-    for i in prange(y.shape[0]):
-        if not active[i]:
-            continue
-        rho_bar[i] = mass[i] * y[i] / x[i]
-        P[i] = y[i] ** gamma
-        c[i] = math.sqrt(gamma * P[i] / rho_bar[i])
+    the sums), c; for the active mask, over its rows unless DENSE (galsph.selection)."""
+    if dense(rows):
+        for i in prange(y.shape[0]):
+            if active[i]:
+                _finish(i, y, rho, x, mass, gamma, P, rho_bar, c)
+    else:
+        for q in prange(rows.shape[0]):
+            _finish(rows[q], y, rho, x, mass, gamma, P, rho_bar, c)
 
 
 def coupling_weights(Q, gamma):
@@ -49,15 +59,23 @@ def coupling_weights(Q, gamma):
     return Q
 
 
+@njit(cache=True, inline="always")
+def _entropy_rate(i, du, A, y, P, S, gamma, out):
+    dAt = du[i] / (P[i] / y[i] / (gamma - 1.0) + S[i])
+    out[i] = gamma * A[i] ** (1.0 - 1.0 / gamma) * dAt
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
-def entropy_rate(du, A, rho_bar, y, P, S, gamma, sel, out):
-    """dA/dt = gamma A^(1-1/gamma) du / (y^(gamma-1)/(gamma-1) + S) into out where sel
-    (y^(gamma-1) = P_bar / y)."""
-    for i in prange(du.shape[0]):
-        if not sel[i]:
-            continue
-        dAt = du[i] / (P[i] / y[i] / (gamma - 1.0) + S[i])
-        out[i] = gamma * A[i] ** (1.0 - 1.0 / gamma) * dAt
+def entropy_rate(du, A, rho_bar, y, P, S, gamma, sel, rows, out):
+    """dA/dt = gamma A^(1-1/gamma) du / (y^(gamma-1)/(gamma-1) + S) into out where sel, over
+    its rows unless DENSE (y^(gamma-1) = P_bar / y)."""
+    if dense(rows):
+        for i in prange(du.shape[0]):
+            if sel[i]:
+                _entropy_rate(i, du, A, y, P, S, gamma, out)
+    else:
+        for q in prange(rows.shape[0]):
+            _entropy_rate(rows[q], du, A, y, P, S, gamma, out)
 
 
 @njit(cache=True)
@@ -78,16 +96,25 @@ def entropy_from_u(u, rho_bar, gamma):
     return (gamma - 1.0) * u / rho_bar ** (gamma - 1.0)
 
 
+@njit(cache=True, inline="always")
+def _predict(i, div_v, dt, A, gamma, rho, rho_bar, y, P, c):
+    f = math.exp(min(max(-div_v[i] * dt, -2.0), 2.0))
+    rho[i] *= f
+    rho_bar[i] *= f
+    y[i] = rho_bar[i] * A[i] ** (1.0 / gamma)
+    P[i] = y[i] ** gamma
+    c[i] = math.sqrt(gamma * P[i] / rho_bar[i])
+
+
 @njit(cache=True, parallel=True)
-def predict(mask, div_v, dt, A, gamma, rho, rho_bar, y, P, c):
+def predict(mask, rows, div_v, dt, A, gamma, rho, rho_bar, y, P, c):
     """Drift the density state of particles without a density pass at the new (predicted) A:
-    rho, rho_bar *= exp(-div v dt),  y = rho_bar A^(1/gamma),  P_bar = y^gamma,  c."""
-    for i in prange(rho.shape[0]):
-        if not mask[i]:
-            continue
-        f = math.exp(min(max(-div_v[i] * dt, -2.0), 2.0))
-        rho[i] *= f
-        rho_bar[i] *= f
-        y[i] = rho_bar[i] * A[i] ** (1.0 / gamma)
-        P[i] = y[i] ** gamma
-        c[i] = math.sqrt(gamma * P[i] / rho_bar[i])
+    rho, rho_bar *= exp(-div v dt),  y = rho_bar A^(1/gamma),  P_bar = y^gamma,  c; for the
+    mask, over its rows unless DENSE."""
+    if dense(rows):
+        for i in prange(rho.shape[0]):
+            if mask[i]:
+                _predict(i, div_v, dt, A, gamma, rho, rho_bar, y, P, c)
+    else:
+        for q in prange(rows.shape[0]):
+            _predict(rows[q], div_v, dt, A, gamma, rho, rho_bar, y, P, c)

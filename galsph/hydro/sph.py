@@ -13,6 +13,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from ..selection import dense
+
 NAME = "density-entropy"
 
 
@@ -21,15 +23,24 @@ def weights(mass, A, gamma, x):
     x[:] = mass
 
 
+@njit(cache=True, inline="always")
+def _finish(i, rho, A, gamma, P, rho_bar, c):
+    rho_bar[i] = rho[i]
+    P[i] = A[i] * rho[i] ** gamma
+    c[i] = math.sqrt(gamma * P[i] / rho[i])
+
+
 @njit(cache=True, parallel=True)
-def finish_density(y, rho, x, mass, A, gamma, active, P, rho_bar, c):
-    """P = A rho^gamma, rho_bar = rho (the thermodynamic density), c."""
-    for i in prange(y.shape[0]):
-        if not active[i]:
-            continue
-        rho_bar[i] = rho[i]
-        P[i] = A[i] * rho[i] ** gamma
-        c[i] = math.sqrt(gamma * P[i] / rho[i])
+def finish_density(y, rho, x, mass, A, gamma, active, rows, P, rho_bar, c):
+    """P = A rho^gamma, rho_bar = rho (the thermodynamic density), c; for the active mask, over
+    its rows unless DENSE (galsph.selection)."""
+    if dense(rows):
+        for i in prange(y.shape[0]):
+            if active[i]:
+                _finish(i, rho, A, gamma, P, rho_bar, c)
+    else:
+        for q in prange(rows.shape[0]):
+            _finish(rows[q], rho, A, gamma, P, rho_bar, c)
 
 
 def coupling_weights(Q, gamma):
@@ -38,10 +49,15 @@ def coupling_weights(Q, gamma):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def entropy_rate(du, A, rho_bar, y, P, S, gamma, sel, out):
-    """dA/dt = (gamma - 1) rho^(1-gamma) du/dt into out where sel."""
-    for i in prange(du.shape[0]):
-        if sel[i]:
+def entropy_rate(du, A, rho_bar, y, P, S, gamma, sel, rows, out):
+    """dA/dt = (gamma - 1) rho^(1-gamma) du/dt into out where sel, over its rows unless DENSE."""
+    if dense(rows):
+        for i in prange(du.shape[0]):
+            if sel[i]:
+                out[i] = (gamma - 1.0) * du[i] / rho_bar[i] ** (gamma - 1.0)
+    else:
+        for q in prange(rows.shape[0]):
+            i = rows[q]
             out[i] = (gamma - 1.0) * du[i] / rho_bar[i] ** (gamma - 1.0)
 
 
@@ -60,15 +76,24 @@ def entropy_from_u(u, rho_bar, gamma):
     return (gamma - 1.0) * u / rho_bar ** (gamma - 1.0)
 
 
+@njit(cache=True, inline="always")
+def _predict(i, div_v, dt, A, gamma, rho, rho_bar, y, P, c):
+    rho[i] *= math.exp(min(max(-div_v[i] * dt, -2.0), 2.0))
+    rho_bar[i] = rho[i]
+    y[i] = rho[i]
+    P[i] = A[i] * rho[i] ** gamma
+    c[i] = math.sqrt(gamma * P[i] / rho[i])
+
+
 @njit(cache=True, parallel=True)
-def predict(mask, div_v, dt, A, gamma, rho, rho_bar, y, P, c):
+def predict(mask, rows, div_v, dt, A, gamma, rho, rho_bar, y, P, c):
     """Drift the density state of particles without a density pass at the new (predicted) A:
-    rho *= exp(-div v dt),  rho_bar = y = rho,  P = A rho^gamma,  c."""
-    for i in prange(rho.shape[0]):
-        if not mask[i]:
-            continue
-        rho[i] *= math.exp(min(max(-div_v[i] * dt, -2.0), 2.0))
-        rho_bar[i] = rho[i]
-        y[i] = rho[i]
-        P[i] = A[i] * rho[i] ** gamma
-        c[i] = math.sqrt(gamma * P[i] / rho[i])
+    rho *= exp(-div v dt),  rho_bar = y = rho,  P = A rho^gamma,  c; for the mask, over its
+    rows unless DENSE."""
+    if dense(rows):
+        for i in prange(rho.shape[0]):
+            if mask[i]:
+                _predict(i, div_v, dt, A, gamma, rho, rho_bar, y, P, c)
+    else:
+        for q in prange(rows.shape[0]):
+            _predict(rows[q], div_v, dt, A, gamma, rho, rho_bar, y, P, c)

@@ -18,6 +18,8 @@ import math
 
 from numba import njit, prange
 
+from ..selection import dense
+
 
 @njit(cache=True, inline="always")
 def _inverse(E, dim, Ei):
@@ -92,39 +94,61 @@ def gradient_estimates(E, Bv, Ba, dim, Ei, V, G):
     return div, math.sqrt(cx * cx + cy * cy + cz * cz), s2, trG - trVV
 
 
+@njit(cache=True, inline="always")
+def _cd_update(i, alpha, div_v, ddiv_dt, shear2, R, v_sig, h, dt_i, alpha_min, alpha_max,
+               decay_length):
+    A = 0.0
+    if div_v[i] < 0.0 and ddiv_dt[i] < 0.0:
+        t = 1.0 - R[i]
+        X = 2.0 * t * t * t * t * div_v[i]
+        X2 = X * X
+        xi = X2 / (X2 + shear2[i]) if X2 + shear2[i] > 0.0 else 0.0
+        A = -xi * ddiv_dt[i]
+    H = h[i]
+    vs = 0.5 * v_sig[i]
+    hA = H * H * A
+    a_loc = alpha_max * hA / (vs * vs + hA) if hA > 0.0 else 0.0
+    a = alpha[i]
+    if a < a_loc:
+        a = a_loc
+    else:
+        a = a_loc + (a - a_loc) * math.exp(-2.0 * decay_length * vs * dt_i / H)
+    alpha[i] = max(a, alpha_min)
+
+
 @njit(cache=True, parallel=True)
-def cullen_dehnen_update(alpha, div_v, ddiv_dt, shear2, R, v_sig, h, dt, active,
+def cullen_dehnen_update(alpha, div_v, ddiv_dt, shear2, R, v_sig, h, dt, active, rows,
                          alpha_min, alpha_max, decay_length):
     """CD10 alpha update with the limiter xi (see module docstring); dt per particle, or one
-    value for all (length 1)."""
+    value for all (length 1); for the active mask, over its rows unless DENSE
+    (galsph.selection)."""
     one_dt = dt.shape[0] == 1
-    for i in prange(alpha.shape[0]):
-        if not active[i]:
-            continue
-        dt_i = dt[0] if one_dt else dt[i]
-        A = 0.0
-        if div_v[i] < 0.0 and ddiv_dt[i] < 0.0:
-            t = 1.0 - R[i]
-            X = 2.0 * t * t * t * t * div_v[i]
-            X2 = X * X
-            xi = X2 / (X2 + shear2[i]) if X2 + shear2[i] > 0.0 else 0.0
-            A = -xi * ddiv_dt[i]
-        H = h[i]
-        vs = 0.5 * v_sig[i]
-        hA = H * H * A
-        a_loc = alpha_max * hA / (vs * vs + hA) if hA > 0.0 else 0.0
-        a = alpha[i]
-        if a < a_loc:
-            a = a_loc
-        else:
-            a = a_loc + (a - a_loc) * math.exp(-2.0 * decay_length * vs * dt_i / H)
-        alpha[i] = max(a, alpha_min)
+    if dense(rows):
+        for i in prange(alpha.shape[0]):
+            if active[i]:
+                _cd_update(i, alpha, div_v, ddiv_dt, shear2, R, v_sig, h,
+                           dt[0] if one_dt else dt[i], alpha_min, alpha_max, decay_length)
+    else:
+        for q in prange(rows.shape[0]):
+            i = rows[q]
+            _cd_update(i, alpha, div_v, ddiv_dt, shear2, R, v_sig, h,
+                       dt[0] if one_dt else dt[i], alpha_min, alpha_max, decay_length)
+
+
+@njit(cache=True, inline="always")
+def _balsara(i, div_v, curl_v, c, h, alpha, out):
+    ad = abs(div_v[i])
+    out[i] = alpha * ad / (ad + curl_v[i] + 1e-4 * c[i] / h[i])
 
 
 @njit(cache=True, parallel=True)
-def balsara(div_v, curl_v, c, h, alpha, active, out):
-    """alpha B_i with B = |div v| / (|div v| + |curl v| + 1e-4 c / H)."""
-    for i in prange(out.shape[0]):
-        if active[i]:
-            ad = abs(div_v[i])
-            out[i] = alpha * ad / (ad + curl_v[i] + 1e-4 * c[i] / h[i])
+def balsara(div_v, curl_v, c, h, alpha, active, rows, out):
+    """alpha B_i with B = |div v| / (|div v| + |curl v| + 1e-4 c / H); for the active mask, over
+    its rows unless DENSE."""
+    if dense(rows):
+        for i in prange(out.shape[0]):
+            if active[i]:
+                _balsara(i, div_v, curl_v, c, h, alpha, out)
+    else:
+        for q in prange(rows.shape[0]):
+            _balsara(rows[q], div_v, curl_v, c, h, alpha, out)
