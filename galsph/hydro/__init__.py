@@ -164,8 +164,9 @@ class Hydro:
                                                          # compile the switch update twice)
         cd = p.viscosity == "cullen-dehnen"
         curl = s.curl_v if p.viscosity == "monaghan-balsara" else NO_ARRAY
-        # the CD switch's S:S and d(div v)/dt: this pass's own
-        shear2, ddiv = (np.empty(n), np.empty(n)) if cd else (NO_ARRAY, NO_ARRAY)
+        # the CD switch's S:S and d(div v)/dt: this pass's own (d(div v)/dt zero where no
+        # particle is active: a comoving run adds d dH/dt to all of it)
+        shear2, ddiv = (np.empty(n), np.zeros(n)) if cd else (NO_ARRAY, NO_ARRAY)
         x = s.x_density                               # the weights of this pass, reused by force()
         self._sums(parts, tree, active, p.h_tolerance if iterate_h else np.inf,
                    parts.vel if vel is None else vel, parts.acc if acc is None else acc, x,
