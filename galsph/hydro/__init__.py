@@ -185,8 +185,6 @@ class Hydro:
                    f"no convergence in {p.h_max_iterations} iterations")
             raise HydroError(f"smoothing length failed for {nbad} particle(s) (ids {ids}...): {why}",
                              parts.ids[bad])
-        # index arrays when few particles are active, views when all are
-        ia = slice(None) if np.all(active) else np.flatnonzero(active)
         rows = rows_of(active)
         self._finish(parts, active, x, rows)
         if user_cap:
@@ -202,9 +200,9 @@ class Hydro:
             cullen_dehnen_update(parts.alpha, div, ddiv, shear2, s.R, v_sig, h, dt,
                                  active, rows, p.alpha_min, p.alpha_max, p.viscosity_decay)
         elif p.viscosity == "constant":
-            parts.alpha[ia] = p.alpha
+            parts.alpha[active] = p.alpha
         else:
-            parts.alpha[ia] = p.alpha
+            parts.alpha[active] = p.alpha
             balsara(div, s.curl_v, c, h, p.alpha, active, rows, s.alpha_eff)
 
     def refresh(self, parts, tree, sel):
@@ -295,8 +293,9 @@ class Hydro:
         s.max_ngb_bin[off] = 0
         s.min_inactive_bin[off] = 127
         del Z, Q
+        # in place over the active rows: no gathered copies
         self.scheme.entropy_rate(du, parts.A, parts.rho_bar, s.y, parts.P_bar, s.S,
-                                 p.gamma, active, rows_of(active), parts.dAdt)     # in place: no gathered copies
+                                 p.gamma, active, rows_of(active), parts.dAdt)
 
     def predict(self, parts, mask, dt):
         """Drift the density-pass state (rho, rho_bar, y, P, c) of the `mask` particles by dt, at
